@@ -1,0 +1,217 @@
+#pragma once
+// The one linearisation contract shared by the LQR and the iLQR.
+//
+// A discrete model D provides, with n = D::kStates and m = D::kInputs:
+//   void step(const StateVec& x, const InputVec& u, StateVec& x_next) const;
+//   void linearize(const StateVec& x, const InputVec& u, StateVec& x_next,
+//                  StateMat& A, InputMat& B) const;      // A = dx_next/dx, B = dx_next/du
+// SlungLoadDiscrete implements it for the slung-load model at a fixed period dt with the
+// input held over the period (zero-order hold). A and B are the EXACT derivatives of step()
+// (forward-mode autodiff through the model, then the chain rule of the step), so the LQR
+// (at the trim) and the iLQR (along a trajectory) linearise the very discrete dynamics the
+// iLQR rolls out. This is the only place where continuous time becomes discrete time.
+//
+// Two steps are offered:
+//   kSemiImplicitEuler (default):  qd+ = qd + h qdd(q, qd, u),   q+ = q + h qd+
+//       Jacobian from one continuous Jacobian:  with Aq = dqdd/dq, Av = dqdd/dqd, Bu = dqdd/du
+//         dqd+/dq = h Aq,        dqd+/dqd = I + h Av,      dqd+/du = h Bu
+//         dq+/dq  = I + h^2 Aq,  dq+/dqd  = h (I + h Av),  dq+/du  = h^2 Bu
+//   kRk4:  classical RK4, Jacobian by autodiff through the four stages (about 4x the cost).
+// The continuous Jacobians use the model's translation invariance: qdd does not depend on
+// xi_P or xi_P_dot (their columns are exactly zero), so 28 derivative directions suffice.
+#include <unsupported/Eigen/AutoDiff>
+
+#include "slungload/model.hpp"
+
+namespace slungload {
+
+/// Forward-mode scalar with one derivative direction per entry of (x, u).
+using AutoDiffXU = Eigen::AutoDiffScalar<Eigen::Matrix<double, kNx + kNu, 1>>;
+
+/// Number of (q, qdot, u) entries the accelerations depend on: q[3..12], qd[3..12], u.
+constexpr int kNumAccelInputs = 2 * (kNq - 3) + kNu;
+using AutoDiffAccel = Eigen::AutoDiffScalar<Eigen::Matrix<double, kNumAccelInputs, 1>>;
+
+using MatrixQQ = Eigen::Matrix<double, kNq, kNq>;
+using MatrixQU = Eigen::Matrix<double, kNq, kNu>;
+
+/// qdd(q, qd, u) and its exact partial derivatives Aq = dqdd/dq, Av = dqdd/dqd, Bu = dqdd/du.
+inline void acceleration_jacobians(const Params& p, const VectorQ& q, const VectorQ& qd,
+                                   const VectorU& u, VectorQ& qdd, MatrixQQ& Aq, MatrixQQ& Av,
+                                   MatrixQU& Bu) {
+  VecQ<AutoDiffAccel> qa, qda, qdda;
+  VecU<AutoDiffAccel> ua;
+  for (int i = 0; i < kNq; ++i) {
+    qa(i).value() = q(i);
+    qa(i).derivatives().setZero();
+    qda(i).value() = qd(i);
+    qda(i).derivatives().setZero();
+    if (i >= 3) {
+      qa(i).derivatives()(i - 3) = 1.0;
+      qda(i).derivatives()(kNq - 3 + i - 3) = 1.0;
+    }
+  }
+  for (int j = 0; j < kNu; ++j) {
+    ua(j).value() = u(j);
+    ua(j).derivatives().setZero();
+    ua(j).derivatives()(2 * (kNq - 3) + j) = 1.0;
+  }
+  accelerations<AutoDiffAccel>(p, qa, qda, ua, qdda);
+  Aq.leftCols<3>().setZero();
+  Av.leftCols<3>().setZero();
+  for (int i = 0; i < kNq; ++i) {
+    qdd(i) = qdda(i).value();
+    const auto& d = qdda(i).derivatives();
+    Aq.row(i).tail<kNq - 3>() = d.segment<kNq - 3>(0).transpose();
+    Av.row(i).tail<kNq - 3>() = d.segment<kNq - 3>(kNq - 3).transpose();
+    Bu.row(i) = d.tail<kNu>().transpose();
+  }
+}
+
+/// xdot = F(x, u) in double.
+inline void vector_field(const Params& p, const VectorX& x, const VectorU& u, VectorX& xdot) {
+  dynamics<double>(p, x, u, xdot);
+}
+
+/// Exact continuous Jacobians A_c = dF/dx (26x26), B_c = dF/du (26x8); also returns F.
+inline void continuous_jacobians(const Params& p, const VectorX& x, const VectorU& u,
+                                 VectorX& xdot, MatrixXX& A, MatrixXU& B) {
+  VectorQ q, qd, qdd;
+  split_state<VectorX, double>(x, q, qd);
+  MatrixQQ Aq, Av;
+  MatrixQU Bu;
+  acceleration_jacobians(p, q, qd, u, qdd, Aq, Av, Bu);
+  join_state<double>(qd, qdd, xdot);
+  A.setZero();
+  B.setZero();
+  for (int i = 0; i < kNq; ++i) {
+    A(x_pos(i), x_vel(i)) = 1.0;
+    for (int j = 0; j < kNq; ++j) {
+      A(x_vel(i), x_pos(j)) = Aq(i, j);
+      A(x_vel(i), x_vel(j)) = Av(i, j);
+    }
+    B.row(x_vel(i)) = Bu.row(i);
+  }
+}
+
+/// One classical RK4 step of length dt with u held:  x+ = x + dt/6 (k1 + 2 k2 + 2 k3 + k4).
+template <typename S>
+inline void rk4_step(const Params& p, const VecX<S>& x, const VecU<S>& u, const S& dt,
+                     VecX<S>& x_next) {
+  VecX<S> k1, k2, k3, k4, xs;
+  const S h2 = dt * S(0.5);
+  dynamics<S>(p, x, u, k1);
+  xs = x + h2 * k1;
+  dynamics<S>(p, xs, u, k2);
+  xs = x + h2 * k2;
+  dynamics<S>(p, xs, u, k3);
+  xs = x + dt * k3;
+  dynamics<S>(p, xs, u, k4);
+  x_next = x + (dt / S(6)) * (k1 + S(2) * k2 + S(2) * k3 + k4);
+}
+
+/// One semi-implicit (symplectic) Euler step:  qd+ = qd + h qdd(q, qd, u),  q+ = q + h qd+.
+template <typename S>
+inline void semi_implicit_euler_step(const Params& p, const VecX<S>& x, const VecU<S>& u,
+                                     const S& dt, VecX<S>& x_next) {
+  VecQ<S> q, qd, qdd;
+  split_state<VecX<S>, S>(x, q, qd);
+  accelerations<S>(p, q, qd, u, qdd);
+  qd += dt * qdd;
+  q += dt * qd;
+  join_state<S>(q, qd, x_next);
+}
+
+enum class DiscreteMethod {
+  kSemiImplicitEuler,  ///< one model Jacobian per linearisation (default)
+  kRk4,                ///< classical RK4, four model evaluations per step
+};
+
+inline const char* to_string(DiscreteMethod m) {
+  return m == DiscreteMethod::kRk4 ? "rk4" : "semi_implicit_euler";
+}
+
+/// The slung-load model discretised at a fixed period dt (zero-order-hold input).
+class SlungLoadDiscrete {
+ public:
+  static constexpr int kStates = kNx;
+  static constexpr int kInputs = kNu;
+  using StateVec = VectorX;
+  using InputVec = VectorU;
+  using StateMat = MatrixXX;
+  using InputMat = MatrixXU;
+
+  SlungLoadDiscrete(const Params& params, double dt,
+                    DiscreteMethod method = DiscreteMethod::kSemiImplicitEuler)
+      : params_(params), dt_(dt), method_(method) {}
+
+  const Params& params() const { return params_; }
+  double dt() const { return dt_; }
+  DiscreteMethod method() const { return method_; }
+
+  void step(const VectorX& x, const VectorU& u, VectorX& x_next) const {
+    if (method_ == DiscreteMethod::kRk4)
+      rk4_step<double>(params_, x, u, dt_, x_next);
+    else
+      semi_implicit_euler_step<double>(params_, x, u, dt_, x_next);
+  }
+
+  /// x_next and the exact Jacobians of step(): A = dx_next/dx, B = dx_next/du.
+  void linearize(const VectorX& x, const VectorU& u, VectorX& x_next, MatrixXX& A,
+                 MatrixXU& B) const {
+    if (method_ == DiscreteMethod::kRk4) {
+      linearize_rk4(x, u, x_next, A, B);
+      return;
+    }
+    const double h = dt_;
+    VectorQ q, qd, qdd;
+    split_state<VectorX, double>(x, q, qd);
+    MatrixQQ Aq, Av;
+    MatrixQU Bu;
+    acceleration_jacobians(params_, q, qd, u, qdd, Aq, Av, Bu);
+    for (int i = 0; i < kNq; ++i) {
+      const double qd_next = qd(i) + h * qdd(i);
+      x_next(x_vel(i)) = qd_next;
+      x_next(x_pos(i)) = q(i) + h * qd_next;
+      for (int j = 0; j < kNq; ++j) {
+        const double id = (i == j) ? 1.0 : 0.0;
+        A(x_vel(i), x_pos(j)) = h * Aq(i, j);
+        A(x_vel(i), x_vel(j)) = id + h * Av(i, j);
+        A(x_pos(i), x_pos(j)) = id + h * h * Aq(i, j);
+        A(x_pos(i), x_vel(j)) = h * (id + h * Av(i, j));
+      }
+      B.row(x_vel(i)) = h * Bu.row(i);
+      B.row(x_pos(i)) = (h * h) * Bu.row(i);
+    }
+  }
+
+ private:
+  void linearize_rk4(const VectorX& x, const VectorU& u, VectorX& x_next, MatrixXX& A,
+                     MatrixXU& B) const {
+    VecX<AutoDiffXU> xa, ya;
+    VecU<AutoDiffXU> ua;
+    for (int i = 0; i < kNx; ++i) {
+      xa(i).value() = x(i);
+      xa(i).derivatives().setZero();
+      xa(i).derivatives()(i) = 1.0;
+    }
+    for (int j = 0; j < kNu; ++j) {
+      ua(j).value() = u(j);
+      ua(j).derivatives().setZero();
+      ua(j).derivatives()(kNx + j) = 1.0;
+    }
+    const AutoDiffXU h(dt_);  // a constant: zero derivatives
+    rk4_step<AutoDiffXU>(params_, xa, ua, h, ya);
+    for (int i = 0; i < kNx; ++i) {
+      x_next(i) = ya(i).value();
+      A.row(i) = ya(i).derivatives().head<kNx>().transpose();
+      B.row(i) = ya(i).derivatives().tail<kNu>().transpose();
+    }
+  }
+
+  Params params_;
+  double dt_;
+  DiscreteMethod method_;
+};
+
+}  // namespace slungload

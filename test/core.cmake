@@ -1,0 +1,1 @@
+slungload_add_gtest(test_smoke SOURCES test_smoke.cpp)
