@@ -7,3 +7,4 @@
 #include "slungload/discrete.hpp"
 #include "slungload/riccati.hpp"
 #include "slungload/weights.hpp"
+#include "slungload/reference.hpp"

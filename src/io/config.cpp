@@ -1,0 +1,262 @@
+#include "config.hpp"
+
+#include <cmath>
+#include <initializer_list>
+#include <sstream>
+
+#include <toml++/toml.h>
+
+namespace slungload::io {
+namespace {
+
+[[noreturn]] void fail(const std::string& key, const std::string& why) {
+  throw ConfigError("config: " + key + ": " + why);
+}
+
+std::string where(const toml::node& n) {
+  std::ostringstream s;
+  s << " (line " << n.source().begin.line << ")";
+  return s.str();
+}
+
+void check_keys(const toml::table& t, const std::string& prefix,
+                std::initializer_list<const char*> allowed) {
+  for (const auto& [k, v] : t) {
+    bool ok = false;
+    for (const char* a : allowed) ok = ok || k.str() == a;
+    if (!ok) fail(prefix + std::string(k.str()), "unknown key" + where(v));
+  }
+}
+
+void read(const toml::table& t, const std::string& prefix, const char* key, double& out) {
+  const toml::node* n = t.get(key);
+  if (!n) return;
+  if (auto v = n->value<double>(); v && (n->is_floating_point() || n->is_integer())) {
+    out = *v;
+    return;
+  }
+  fail(prefix + key, "expected a number" + where(*n));
+}
+
+void read(const toml::table& t, const std::string& prefix, const char* key, int& out) {
+  const toml::node* n = t.get(key);
+  if (!n) return;
+  if (!n->is_integer()) fail(prefix + key, "expected an integer" + where(*n));
+  out = static_cast<int>(*n->value<int64_t>());
+}
+
+void read(const toml::table& t, const std::string& prefix, const char* key, std::string& out) {
+  const toml::node* n = t.get(key);
+  if (!n) return;
+  if (!n->is_string()) fail(prefix + key, "expected a string" + where(*n));
+  out = *n->value<std::string>();
+}
+
+template <std::size_t N>
+void read(const toml::table& t, const std::string& prefix, const char* key,
+          std::array<double, N>& out) {
+  const toml::node* n = t.get(key);
+  if (!n) return;
+  const toml::array* a = n->as_array();
+  if (!a || a->size() != N)
+    fail(prefix + key, "expected an array of " + std::to_string(N) + " numbers" + where(*n));
+  for (std::size_t i = 0; i < N; ++i) {
+    auto v = (*a)[i].value<double>();
+    if (!v) fail(prefix + key + "[" + std::to_string(i) + "]", "expected a number" + where(*n));
+    out[i] = *v;
+  }
+}
+
+const toml::table* sub(const toml::table& t, const std::string& prefix, const char* key) {
+  const toml::node* n = t.get(key);
+  if (!n) return nullptr;
+  const toml::table* s = n->as_table();
+  if (!s) fail(prefix + key, "expected a table" + where(*n));
+  return s;
+}
+
+void read_quad(const toml::table& t, const std::string& prefix, QuadParams& q) {
+  check_keys(t, prefix, {"mass", "inertia", "arm_length", "rope_length"});
+  read(t, prefix, "mass", q.mass);
+  read(t, prefix, "inertia", q.inertia);
+  read(t, prefix, "arm_length", q.arm_length);
+  read(t, prefix, "rope_length", q.rope_length);
+}
+
+void require(bool ok, const std::string& key, const std::string& why) {
+  if (!ok) fail(key, why);
+}
+
+}  // namespace
+
+ExperimentConfig load_config(const std::string& path) {
+  toml::table root;
+  try {
+    root = toml::parse_file(path);
+  } catch (const toml::parse_error& e) {
+    std::ostringstream s;
+    s << "config: " << path << ":" << e.source().begin.line << ":" << e.source().begin.column
+      << ": " << e.description();
+    throw ConfigError(s.str());
+  }
+  ExperimentConfig c;
+  check_keys(root, "", {"duration", "dt", "params", "weights", "trajectory", "trim", "plant", "ilqr"});
+  read(root, "", "duration", c.duration);
+  read(root, "", "dt", c.dt);
+  if (const auto* t = sub(root, "", "params")) {
+    const std::string p = "params.";
+    check_keys(*t, p, {"payload_mass", "gravity", "k_thrust", "k_moment", "rotor_inertia",
+                       "drag_model", "rotor_speed_min", "rotor_speed_max", "quad1", "quad2"});
+    read(*t, p, "payload_mass", c.params.payload_mass);
+    read(*t, p, "gravity", c.params.gravity);
+    read(*t, p, "k_thrust", c.params.k_thrust);
+    read(*t, p, "k_moment", c.params.k_moment);
+    read(*t, p, "rotor_inertia", c.params.rotor_inertia);
+    read(*t, p, "rotor_speed_min", c.params.rotor_speed_min);
+    read(*t, p, "rotor_speed_max", c.params.rotor_speed_max);
+    std::string drag = "paper";
+    read(*t, p, "drag_model", drag);
+    if (drag == "paper")
+      c.params.drag_model = RotorDragModel::kPaperHubForces;
+    else if (drag == "pure_yaw_torque")
+      c.params.drag_model = RotorDragModel::kPureYawTorque;
+    else
+      fail(p + "drag_model", "expected \"paper\" or \"pure_yaw_torque\", got \"" + drag + "\"");
+    if (const auto* q = sub(*t, p, "quad1")) read_quad(*q, p + "quad1.", c.params.quad[0]);
+    if (const auto* q = sub(*t, p, "quad2")) read_quad(*q, p + "quad2.", c.params.quad[1]);
+  }
+  if (const auto* t = sub(root, "", "weights")) {
+    const std::string p = "weights.";
+    check_keys(*t, p, {"payload_position", "payload_velocity", "rope_angle", "rope_rate",
+                       "attitude", "attitude_rate", "yaw", "yaw_rate", "rotor"});
+    TrackingWeights& w = c.weights;
+    read(*t, p, "payload_position", w.payload_position);
+    read(*t, p, "payload_velocity", w.payload_velocity);
+    read(*t, p, "rope_angle", w.rope_angle);
+    read(*t, p, "rope_rate", w.rope_rate);
+    read(*t, p, "attitude", w.attitude);
+    read(*t, p, "attitude_rate", w.attitude_rate);
+    read(*t, p, "yaw", w.yaw);
+    read(*t, p, "yaw_rate", w.yaw_rate);
+    read(*t, p, "rotor", w.rotor);
+  }
+  if (const auto* t = sub(root, "", "trajectory")) {
+    const std::string p = "trajectory.";
+    check_keys(*t, p, {"radius_rate", "angular_rate", "z0", "climb_rate"});
+    read(*t, p, "radius_rate", c.spiral.radius_rate);
+    read(*t, p, "angular_rate", c.spiral.angular_rate);
+    read(*t, p, "z0", c.spiral.z0);
+    read(*t, p, "climb_rate", c.spiral.climb_rate);
+  }
+  if (const auto* t = sub(root, "", "trim")) {
+    const std::string p = "trim.";
+    check_keys(*t, p, {"payload_position", "alpha_deg", "beta_deg", "yaw_deg"});
+    read(*t, p, "payload_position", c.trim.payload_position);
+    read(*t, p, "alpha_deg", c.trim.alpha_deg);
+    read(*t, p, "beta_deg", c.trim.beta_deg);
+    read(*t, p, "yaw_deg", c.trim.yaw_deg);
+  }
+  if (const auto* t = sub(root, "", "plant")) {
+    const std::string p = "plant.";
+    check_keys(*t, p, {"rtol", "atol"});
+    read(*t, p, "rtol", c.plant.rtol);
+    read(*t, p, "atol", c.plant.atol);
+  }
+  if (const auto* t = sub(root, "", "ilqr")) {
+    const std::string p = "ilqr.";
+    check_keys(*t, p, {"max_iterations", "cost_tolerance", "discretisation"});
+    read(*t, p, "max_iterations", c.ilqr.max_iterations);
+    read(*t, p, "cost_tolerance", c.ilqr.cost_tolerance);
+    read(*t, p, "discretisation", c.ilqr.discretisation);
+  }
+  validate(c);
+  return c;
+}
+
+void validate(const ExperimentConfig& c) {
+  const ParamCheck pc = slungload::validate(c.params);
+  if (!pc.ok) {
+    std::string f = pc.field;
+    // Report quad fields with the file's names (quad1/quad2).
+    if (f.rfind("quad[0]", 0) == 0) f = "quad1" + f.substr(7);
+    if (f.rfind("quad[1]", 0) == 0) f = "quad2" + f.substr(7);
+    fail("params." + f, pc.reason);
+  }
+  if (const char* w = invalid_weight(c.weights))
+    fail(std::string("weights.") + w, std::string(w) == "rotor" ? "must be finite and > 0"
+                                                                 : "must be finite and >= 0");
+  require(std::isfinite(c.duration) && c.duration > 0.0, "duration", "must be finite and > 0");
+  require(std::isfinite(c.dt) && c.dt > 0.0 && c.dt <= 0.1, "dt", "must be in (0, 0.1] s");
+  require(c.duration / c.dt <= 1e7, "duration", "more than 1e7 control steps");
+  const double steps = c.duration / c.dt;
+  require(std::abs(steps - std::round(steps)) < 1e-6 * steps, "duration",
+          "must be a whole number of control periods dt");
+  require(std::isfinite(c.spiral.radius_rate), "trajectory.radius_rate", "must be finite");
+  require(std::isfinite(c.spiral.angular_rate), "trajectory.angular_rate", "must be finite");
+  require(std::isfinite(c.spiral.z0), "trajectory.z0", "must be finite");
+  require(std::isfinite(c.spiral.climb_rate), "trajectory.climb_rate", "must be finite");
+  for (int i = 0; i < 3; ++i)
+    require(std::isfinite(c.trim.payload_position[static_cast<std::size_t>(i)]),
+            "trim.payload_position", "must be finite");
+  for (std::size_t k = 0; k < 2; ++k) {
+    require(std::isfinite(c.trim.alpha_deg[k]) && c.trim.alpha_deg[k] > 0.0 &&
+                c.trim.alpha_deg[k] < 180.0,
+            "trim.alpha_deg", "must be in (0, 180) deg");
+    require(std::isfinite(c.trim.beta_deg[k]) && std::abs(c.trim.beta_deg[k]) < 90.0,
+            "trim.beta_deg", "must be in (-90, 90) deg");
+    require(std::isfinite(c.trim.yaw_deg[k]), "trim.yaw_deg", "must be finite");
+  }
+  require(std::isfinite(c.plant.rtol) && c.plant.rtol > 0.0 && c.plant.rtol < 1.0, "plant.rtol",
+          "must be in (0, 1)");
+  require(std::isfinite(c.plant.atol) && c.plant.atol > 0.0, "plant.atol", "must be > 0");
+  require(c.ilqr.max_iterations >= 1 && c.ilqr.max_iterations <= 10000, "ilqr.max_iterations",
+          "must be in [1, 10000]");
+  require(std::isfinite(c.ilqr.cost_tolerance) && c.ilqr.cost_tolerance > 0.0,
+          "ilqr.cost_tolerance", "must be > 0");
+  require(c.ilqr.discretisation == "semi_implicit_euler" || c.ilqr.discretisation == "rk4",
+          "ilqr.discretisation", "expected \"semi_implicit_euler\" or \"rk4\"");
+}
+
+nlohmann::json to_json(const ExperimentConfig& c) {
+  nlohmann::json j;
+  const Params& p = c.params;
+  j["params"] = {{"payload_mass", p.payload_mass},
+                 {"gravity", p.gravity},
+                 {"k_thrust", p.k_thrust},
+                 {"k_moment", p.k_moment},
+                 {"rotor_inertia", p.rotor_inertia},
+                 {"drag_model", p.drag_model == RotorDragModel::kPaperHubForces ? "paper"
+                                                                               : "pure_yaw_torque"},
+                 {"rotor_speed_min", p.rotor_speed_min},
+                 {"rotor_speed_max", p.rotor_speed_max}};
+  for (std::size_t k = 0; k < 2; ++k) {
+    const QuadParams& q = p.quad[k];
+    j["params"][k == 0 ? "quad1" : "quad2"] = {{"mass", q.mass},
+                                                {"inertia", q.inertia},
+                                                {"arm_length", q.arm_length},
+                                                {"rope_length", q.rope_length}};
+  }
+  const TrackingWeights& w = c.weights;
+  j["weights"] = {{"payload_position", w.payload_position}, {"payload_velocity", w.payload_velocity},
+                  {"rope_angle", w.rope_angle},             {"rope_rate", w.rope_rate},
+                  {"attitude", w.attitude},                 {"attitude_rate", w.attitude_rate},
+                  {"yaw", w.yaw},                           {"yaw_rate", w.yaw_rate},
+                  {"rotor", w.rotor}};
+  j["trajectory"] = {{"radius_rate", c.spiral.radius_rate},
+                     {"angular_rate", c.spiral.angular_rate},
+                     {"z0", c.spiral.z0},
+                     {"climb_rate", c.spiral.climb_rate}};
+  j["trim"] = {{"payload_position", c.trim.payload_position},
+               {"alpha_deg", c.trim.alpha_deg},
+               {"beta_deg", c.trim.beta_deg},
+               {"yaw_deg", c.trim.yaw_deg}};
+  j["plant"] = {{"rtol", c.plant.rtol}, {"atol", c.plant.atol}};
+  j["ilqr"] = {{"max_iterations", c.ilqr.max_iterations},
+               {"cost_tolerance", c.ilqr.cost_tolerance},
+               {"discretisation", c.ilqr.discretisation}};
+  j["duration_s"] = c.duration;
+  j["dt_s"] = c.dt;
+  return j;
+}
+
+}  // namespace slungload::io

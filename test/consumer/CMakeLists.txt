@@ -1,0 +1,10 @@
+# A downstream project that uses the INSTALLED slungload package.
+cmake_minimum_required(VERSION 3.16)
+project(slungload_consumer LANGUAGES CXX)
+find_package(slungload 0.1 REQUIRED)
+add_executable(consumer main.cpp)
+target_link_libraries(consumer PRIVATE slungload::core)
+if(TARGET slungload::sim)
+  add_executable(consumer_sim main_sim.cpp)
+  target_link_libraries(consumer_sim PRIVATE slungload::sim)
+endif()
