@@ -19,6 +19,7 @@
 //   kRk4:  classical RK4, Jacobian by autodiff through the four stages (about 4x the cost).
 // The continuous Jacobians use the model's translation invariance: qdd does not depend on
 // xi_P or xi_P_dot (their columns are exactly zero), so 28 derivative directions suffice.
+#include <Eigen/Core>
 #include <unsupported/Eigen/AutoDiff>
 
 #include "slungload/model.hpp"
