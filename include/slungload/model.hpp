@@ -172,7 +172,7 @@ inline void forcing(const Params& p, const VecQ<S>& q, const VecQ<S>& qd,
 ///  payload (Schur complement of the rope blocks, always SPD):
 ///    (m_P I + sum_k m_k rho_k rho_k^T) xi_P_ddot = f_P - sum_k (1/L_k)(d_a f_a0 / cos^2 b + d_b f_a1)
 ///  ropes:     a_ddot = D^-1 (f_a - m L J^T xi_P_ddot),  D = m L^2 diag(cos^2 b, 1)
-///  attitude:  eta_ddot = W^-1 (I^-1 (tau - Omega x I Omega) - Wdot eta_dot)
+///  attitude:  eta_ddot = W^-1 I^-1 W^-T f_eta   (M_eta = W^T I W)
 template <typename S>
 inline void accelerations(const Params& p, const QuadTerms<S> (&t)[kNumQuads],
                           const VecQ<S>& f, VecQ<S>& qdd) {
@@ -196,11 +196,15 @@ inline void accelerations(const Params& p, const QuadTerms<S> (&t)[kNumQuads],
     const S mL = m * L, mLL = m * L * L;
     qdd(a) = (f(a) - mL * t[k].rope.d_a.dot(acc)) / (mLL * cb2[k]);
     qdd(a + 1) = (f(a + 1) - mL * t[k].rope.d_b.dot(acc)) / mLL;
-    const Vec3<S> I = quad_inertia<S>(p, k);
-    const Vec3<S> Iw = I.cwiseProduct(t[k].omega);
-    const Vec3<S> z = (t[k].torque - t[k].omega.cross(Iw)).cwiseQuotient(I) - t[k].wdot_bias;
+    // eta_ddot = W^-1 I^-1 W^-T f_eta (for the model's own f_eta this equals
+    // W^-1 (I^-1 (tau - Omega x I Omega) - Wdot eta_dot)).
     // W^-1 = [1, s_phi t_theta, c_phi t_theta; 0, c_phi, -s_phi; 0, s_phi/c_theta, c_phi/c_theta]
     const S cf = t[k].cphi, sf = t[k].sphi, st = t[k].stheta, ct = t[k].ctheta;
+    const S fe0 = f(e), fe1 = f(e + 1), fe2 = f(e + 2);
+    const Vec3<S> y(fe0,  // y = W^-T f_eta
+                    (sf * fe0 * st + sf * fe2) / ct + cf * fe1,
+                    (cf * fe0 * st + cf * fe2) / ct - sf * fe1);
+    const Vec3<S> z = y.cwiseQuotient(quad_inertia<S>(p, k));
     qdd(e) = z(0) + (sf * z(1) + cf * z(2)) * st / ct;
     qdd(e + 1) = cf * z(1) - sf * z(2);
     qdd(e + 2) = (sf * z(1) + cf * z(2)) / ct;

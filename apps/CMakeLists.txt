@@ -1,0 +1,4 @@
+add_executable(model_eval model_eval.cpp)
+target_link_libraries(model_eval PRIVATE slungload::core slungload_io slungload_warnings CLI11::CLI11)
+install(TARGETS model_eval RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+include(${CMAKE_CURRENT_SOURCE_DIR}/spiral_sim.cmake)

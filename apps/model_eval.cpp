@@ -1,0 +1,164 @@
+// model_eval: evaluates the model of include/slungload/model.hpp at the states of a CSV.
+//
+//   model_eval [FILE]          FILE = '-' or absent: standard input
+//
+// Input: a header row, then rows of 34 numbers (SI units: m, rad, m/s, rad/s)
+//   q (13) = xP yP zP alpha1 beta1 phi1 theta1 psi1 alpha2 beta2 phi2 theta2 psi2
+//   qdot (13), same order
+//   u (8)  = rotor speeds w1..w8 [rad/s]
+// Output (standard output): a header row and, per input row, 197 numbers with 17
+// significant digits:
+//   M_r_c   the mass matrix M(q), row-major, r and c 0-based indices into q (169)
+//   f_<coordinate>    the forcing f(q, qdot, u) of M qddot = f (13)
+//   qdd_<coordinate>  qddot = M^-1 f (13)
+//   T1, T2  rope tensions [N] (positive = taut)
+// Parameters: table 2 of the paper (slungload::Params defaults).
+//
+// Exit status: 0 success; 2 malformed input (wrong column count, non-numeric or non-finite
+// field: the message on stderr names the line and column) or bad command line; 1 when the
+// file cannot be opened or the output cannot be written. On any error nothing is written
+// to standard output: results are buffered until every row has been read and evaluated.
+// Warnings (stderr, exit status unaffected): states within 5 degrees of a coordinate
+// singularity (beta or theta at +-90 deg), which are evaluated but ill-conditioned; and a
+// numeric first row, which is taken as the header and so not evaluated.
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+
+#include "csv.hpp"
+#include "slungload/model.hpp"
+#include "slungload/params.hpp"
+#include "slungload/state.hpp"
+
+namespace {
+
+using namespace slungload;
+
+constexpr std::size_t kInputColumns = 2 * kNq + kNu;                   // 34
+constexpr std::size_t kOutputColumns = kNq * kNq + 2 * kNq + kNumQuads;  // 197
+
+std::vector<std::string> output_header() {
+  std::vector<std::string> h;
+  h.reserve(kOutputColumns);
+  for (int r = 0; r < kNq; ++r)
+    for (int c = 0; c < kNq; ++c) h.push_back("M_" + std::to_string(r) + "_" + std::to_string(c));
+  for (int i = 0; i < kNq; ++i) h.push_back(std::string("f_") + coordinate_name(i));
+  for (int i = 0; i < kNq; ++i) h.push_back(std::string("qdd_") + coordinate_name(i));
+  h.push_back("T1");
+  h.push_back("T2");
+  return h;
+}
+
+/// One output row (197 values) for one input row (34 values).
+void evaluate(const Params& p, const std::vector<double>& in, std::vector<double>& out) {
+  VectorQ q, qd;
+  VectorU u;
+  for (int i = 0; i < kNq; ++i) {
+    q(i) = in[static_cast<std::size_t>(i)];
+    qd(i) = in[static_cast<std::size_t>(kNq + i)];
+  }
+  for (int j = 0; j < kNu; ++j) u(j) = in[static_cast<std::size_t>(2 * kNq + j)];
+  MatrixQ M;
+  mass_matrix<double>(p, q, M);
+  QuadTerms<double> t[kNumQuads];
+  for (int k = 0; k < kNumQuads; ++k) quad_terms<double>(p, q, qd, u, k, t[k]);
+  VectorQ f, qdd;
+  forcing<double>(p, t, f);
+  accelerations<double>(p, t, f, qdd);
+  Eigen::Vector2d T;
+  rope_tensions<double>(p, t, qdd, T);
+  out.clear();
+  out.reserve(kOutputColumns);
+  for (int r = 0; r < kNq; ++r)
+    for (int c = 0; c < kNq; ++c) out.push_back(M(r, c));
+  for (int i = 0; i < kNq; ++i) out.push_back(f(i));
+  for (int i = 0; i < kNq; ++i) out.push_back(qdd(i));
+  out.push_back(T(0));
+  out.push_back(T(1));
+}
+
+/// A singularity warning for the state of one row, or an empty string.
+std::string singularity_warning(const std::vector<double>& in) {
+  VectorX x;
+  for (int i = 0; i < kNq; ++i) {
+    x(x_pos(i)) = in[static_cast<std::size_t>(i)];
+    x(x_vel(i)) = in[static_cast<std::size_t>(kNq + i)];
+  }
+  const StateCheck c = check_state(x);
+  if (c.ok()) return {};
+  return std::string(to_string(c.status)) + " (" + coordinate_name(c.index) + ")";
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Evaluate M(q), f(q, qdot, u), qddot and the rope tensions of the two-quadrotor "
+               "slung-load model at the states of a CSV file (header + rows of q, qdot, u)."};
+  std::string file = "-";
+  app.add_option("FILE", file, "input CSV ('-' or omitted: standard input)");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int rc = app.exit(e);  // prints help or the error
+    return rc == 0 ? 0 : 2;
+  }
+
+  const std::string name = file == "-" ? "<stdin>" : file;
+  std::ifstream fin;
+  if (file != "-") {
+    fin.open(file, std::ios::in | std::ios::binary);
+    if (!fin) {
+      std::cerr << "model_eval: cannot open '" << file << "'\n";
+      return 1;
+    }
+  }
+  std::istream& in = file == "-" ? std::cin : fin;
+
+  io::NumericTable table;
+  try {
+    table = io::read_numeric_table(in, kInputColumns);
+  } catch (const io::CsvError& e) {
+    std::cerr << "model_eval: " << name << ": " << e.what() << "\n";
+    return 2;
+  }
+
+  // A header-less file would silently lose its first state: warn when the header row is
+  // entirely numeric.
+  bool header_numeric = true;
+  for (const std::string& h : table.header) {
+    double v = 0;
+    const char* why = "";
+    header_numeric = header_numeric && io::parse_finite_double(h, v, why);
+  }
+  if (header_numeric)
+    std::cerr << "model_eval: " << name << ": warning: the header row is numeric; "
+              << "it was skipped as a header, not evaluated\n";
+
+  const Params p;
+  std::ostringstream buffer;
+  io::CsvWriter writer(buffer, 17);
+  writer.header(output_header());
+  std::vector<double> out;
+  for (std::size_t r = 0; r < table.rows.size(); ++r) {
+    const std::string w = singularity_warning(table.rows[r]);
+    if (!w.empty())
+      std::cerr << "model_eval: " << name << ": line " << table.lines[r] << ": warning: " << w
+                << "\n";
+    evaluate(p, table.rows[r], out);
+    writer.row(out);
+  }
+
+  const std::string s = buffer.str();
+  std::cout.write(s.data(), static_cast<std::streamsize>(s.size()));
+  std::cout.flush();
+  if (!std::cout) {
+    std::cerr << "model_eval: error writing standard output\n";
+    return 1;
+  }
+  return 0;
+}
