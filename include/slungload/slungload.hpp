@@ -8,3 +8,5 @@
 #include "slungload/riccati.hpp"
 #include "slungload/weights.hpp"
 #include "slungload/reference.hpp"
+#include "slungload/dare.hpp"
+#include "slungload/lqr.hpp"

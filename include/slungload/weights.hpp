@@ -1,7 +1,10 @@
 #pragma once
 // Tracking weights shared by the LQR and the iLQR:
 //   stage cost 1/2 e^T Q e + 1/2 du^T R du,  e = x - x_ref,  du = u - u_trim.
-// Defaults (the paper's list is cut off in the source): 1000 on payload positions, 100 on
+// The paper's printed Q puts zero weight on every angle, which makes (A, Q^1/2) undetectable
+// at the hover trim (rotating a quadrotor about its tilted thrust axis is an unobserved
+// marginal mode; test_lqr shows it), and its R is cut off in the source. Defaults instead:
+// 1000 on payload positions, 100 on
 // payload velocities, 100 on rope angles, 10 on their rates, 100 on roll/pitch, 10 on their
 // rates, 100 on yaw, 10 on yaw rates; R = 1e-4 I.
 #include <cmath>

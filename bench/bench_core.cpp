@@ -1,0 +1,163 @@
+// Core timings at the hover trim (and a generic state for the model terms): mass matrix M,
+// forcing f, accelerations, continuous Jacobians, discrete linearisation (both methods), the
+// 26 x 8 DARE (with and without the PBH checks) and one LQR control step.
+//
+//   cmake -S . -B build-bench -G Ninja -DCMAKE_BUILD_TYPE=Release -DSLUNGLOAD_BUILD_BENCH=ON
+//         [-DCMAKE_CXX_FLAGS=-march=native]
+//   ninja -C build-bench bench_core && build-bench/bench/bench_core
+#include <benchmark/benchmark.h>
+
+#include <cmath>
+#include <memory>
+
+#include "slungload/lqr.hpp"
+
+namespace {
+using namespace slungload;
+
+void hover_trim(const Params& p, VectorX& x, VectorU& u) {
+  const double s = std::sin(M_PI / 4);
+  const double T = p.payload_mass * p.gravity / (2.0 * s);
+  const double fz = p.quad[0].mass * p.gravity + T * s;
+  const double theta = -std::atan2(T * s, fz);
+  x.setZero();
+  x(x_pos(qi::kZP)) = 1.0;
+  x(x_pos(qi::kAlpha1)) = M_PI / 2;
+  x(x_pos(qi::kAlpha2)) = M_PI / 2;
+  x(x_pos(qi::kBeta1)) = M_PI / 4;
+  x(x_pos(qi::kBeta2)) = -M_PI / 4;
+  x(x_pos(qi::kTheta1)) = theta;
+  x(x_pos(qi::kTheta2)) = -theta;
+  u.setConstant(std::sqrt(std::hypot(T * s, fz) / (4.0 * p.k_thrust)));
+}
+
+struct Fixture {
+  Fixture() {
+    hover_trim(params, x, u);
+    // A generic state with non-zero rates for the model-term benchmarks.
+    xg = x;
+    for (int i = 0; i < kNq; ++i) xg(x_vel(i)) = 0.2 * std::sin(1.0 + i);
+    split_state<VectorX, double>(xg, q, qd);
+  }
+  Params params;
+  VectorX x, xg;
+  VectorU u;
+  VectorQ q, qd;
+};
+
+const Fixture& fixture() {
+  static const Fixture f;
+  return f;
+}
+
+void BM_MassMatrix(benchmark::State& state) {
+  const Fixture& f = fixture();
+  MatrixQ M;
+  for (auto _ : state) {
+    mass_matrix<double>(f.params, f.q, M);
+    benchmark::DoNotOptimize(M.data());
+    benchmark::ClobberMemory();
+  }
+}
+BENCHMARK(BM_MassMatrix);
+
+void BM_Forcing(benchmark::State& state) {
+  const Fixture& f = fixture();
+  VectorQ fq;
+  for (auto _ : state) {
+    forcing<double>(f.params, f.q, f.qd, f.u, fq);
+    benchmark::DoNotOptimize(fq.data());
+    benchmark::ClobberMemory();
+  }
+}
+BENCHMARK(BM_Forcing);
+
+void BM_Accelerations(benchmark::State& state) {
+  const Fixture& f = fixture();
+  VectorQ qdd;
+  for (auto _ : state) {
+    accelerations<double>(f.params, f.q, f.qd, f.u, qdd);
+    benchmark::DoNotOptimize(qdd.data());
+    benchmark::ClobberMemory();
+  }
+}
+BENCHMARK(BM_Accelerations);
+
+void BM_ContinuousJacobians(benchmark::State& state) {
+  const Fixture& f = fixture();
+  VectorX xdot;
+  MatrixXX A;
+  MatrixXU B;
+  for (auto _ : state) {
+    continuous_jacobians(f.params, f.xg, f.u, xdot, A, B);
+    benchmark::DoNotOptimize(A.data());
+    benchmark::DoNotOptimize(B.data());
+    benchmark::ClobberMemory();
+  }
+}
+BENCHMARK(BM_ContinuousJacobians);
+
+void BM_DiscreteLinearize(benchmark::State& state, DiscreteMethod method) {
+  const Fixture& f = fixture();
+  const SlungLoadDiscrete model(f.params, 1e-3, method);
+  VectorX xn;
+  MatrixXX A;
+  MatrixXU B;
+  for (auto _ : state) {
+    model.linearize(f.xg, f.u, xn, A, B);
+    benchmark::DoNotOptimize(A.data());
+    benchmark::DoNotOptimize(B.data());
+    benchmark::ClobberMemory();
+  }
+}
+BENCHMARK_CAPTURE(BM_DiscreteLinearize, semi_implicit_euler, DiscreteMethod::kSemiImplicitEuler);
+BENCHMARK_CAPTURE(BM_DiscreteLinearize, rk4, DiscreteMethod::kRk4);
+
+// The 26 x 8 DARE at the hover linearisation (dt = 1 ms, default TrackingWeights).
+void BM_Dare(benchmark::State& state, bool check_conditions) {
+  const Fixture& f = fixture();
+  const SlungLoadDiscrete model(f.params, 1e-3);
+  VectorX xn;
+  MatrixXX A;
+  MatrixXU B;
+  model.linearize(f.x, f.u, xn, A, B);
+  const TrackingWeights w;
+  const MatrixXX Q = state_weight_matrix(w);
+  const auto R = input_weight_matrix(w);
+  DareOptions<double> opt;
+  opt.check_conditions = check_conditions;
+  auto solver = std::make_unique<SlungLoadDareSolver>(opt);
+  auto res = std::make_unique<DareResult<kNx, kNu>>();
+  for (auto _ : state) {
+    const DareStatus st = solver->solve(A, B, Q, R, *res);
+    if (st != DareStatus::kOk) state.SkipWithError(to_string(st));
+    benchmark::DoNotOptimize(res->K.data());
+    benchmark::ClobberMemory();
+  }
+  state.counters["iterations"] = res->iterations;
+  state.counters["residual"] = res->residual;
+}
+BENCHMARK_CAPTURE(BM_Dare, with_pbh_checks, true)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_Dare, doubling_only, false)->Unit(benchmark::kMicrosecond);
+
+void BM_LqrControl(benchmark::State& state) {
+  const Fixture& f = fixture();
+  const SlungLoadDiscrete model(f.params, 1e-3);
+  auto solver = std::make_unique<SlungLoadDareSolver>();
+  auto lqr = std::make_unique<SlungLoadLqr>();
+  if (design_lqr(*lqr, model, f.x, f.u, TrackingWeights{}, *solver) != DareStatus::kOk)
+    state.SkipWithError("LQR design failed");
+  VectorX x = f.x;
+  x(x_pos(qi::kXP)) += 0.01;
+  VectorU u;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(lqr->control(x, f.x, u));
+    benchmark::DoNotOptimize(u.data());
+    benchmark::ClobberMemory();
+  }
+}
+BENCHMARK(BM_LqrControl);
+
+}  // namespace
+
+BENCHMARK_MAIN();

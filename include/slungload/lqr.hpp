@@ -1,0 +1,160 @@
+#pragma once
+// Infinite-horizon discrete LQR about a trim (x_trim, u_trim).
+//
+//   design:   (A, B) = d step / d (x, u) at the trim, through the linearisation contract
+//             model.linearize(x_trim, u_trim, x_next, A, B)            (discrete.hpp)
+//             P, K from the DARE with weights Q (N x N, PSD), R (M x M, PD)   (dare.hpp)
+//   control:  u = sat(u_trim - K (x - x_ref)),  sat = clamp to [u_min, u_max] per input
+//
+// The stage cost is 1/2 e^T Q e + 1/2 du^T R du with e = x - x_ref, du = u - u_trim, as in
+// weights.hpp. control() is noexcept and allocation-free; design() needs a DareSolver, whose
+// workspace (~190 kB for the slung load) is created once at set-up and may be shared by
+// several controllers.
+#include <cmath>
+#include <limits>
+
+#include "slungload/dare.hpp"
+#include "slungload/discrete.hpp"
+#include "slungload/weights.hpp"
+
+namespace slungload {
+
+template <int N, int M, typename S = double>
+class Lqr {
+ public:
+  using StateVec = Eigen::Matrix<S, N, 1>;
+  using InputVec = Eigen::Matrix<S, M, 1>;
+  using StateMat = Eigen::Matrix<S, N, N>;
+  using InputMat = Eigen::Matrix<S, N, M>;
+  using InputWeight = Eigen::Matrix<S, M, M>;
+  using Gain = Eigen::Matrix<S, M, N>;
+  using Solver = DareSolver<N, M, S>;
+
+  Lqr() noexcept {
+    K_.setZero();
+    x_trim_.setZero();
+    u_trim_.setZero();
+    u_min_.setConstant(-std::numeric_limits<S>::infinity());
+    u_max_.setConstant(std::numeric_limits<S>::infinity());
+    A_.setZero();
+    B_.setZero();
+    x_next_.setZero();
+  }
+
+  /// Designs K from the model's discrete linearisation at the trim. On failure the previous
+  /// design (if any) stays in force and the status says why.
+  template <class Model>
+  DareStatus design(const Model& model, const StateVec& x_trim, const InputVec& u_trim,
+                    const StateMat& Q, const InputWeight& R, Solver& solver) noexcept {
+    model.linearize(x_trim, u_trim, x_next_, A_, B_);
+    trim_defect_ = (x_next_ - x_trim).template lpNorm<Eigen::Infinity>();
+    return design_from_linearization(A_, B_, x_trim, u_trim, Q, R, solver);
+  }
+
+  /// Designs K from a given discrete pair (A, B) about (x_trim, u_trim).
+  DareStatus design_from_linearization(const StateMat& A, const InputMat& B,
+                                       const StateVec& x_trim, const InputVec& u_trim,
+                                       const StateMat& Q, const InputWeight& R,
+                                       Solver& solver) noexcept {
+    if (&A != &A_) A_ = A;
+    if (&B != &B_) B_ = B;
+    if (!x_trim.allFinite() || !u_trim.allFinite()) {
+      status_ = DareStatus::kNonFinite;
+      return status_;
+    }
+    status_ = solver.solve(A_, B_, Q, R, dare_);
+    if (status_ == DareStatus::kOk) {
+      K_ = dare_.K;
+      x_trim_ = x_trim;
+      u_trim_ = u_trim;
+      designed_ = true;
+    }
+    return status_;
+  }
+
+  /// Per-input bounds for control(); false (bounds unchanged) unless u_min <= u_max, no NaN.
+  bool set_input_bounds(const InputVec& u_min, const InputVec& u_max) noexcept {
+    for (int i = 0; i < M; ++i)
+      if (std::isnan(u_min(i)) || std::isnan(u_max(i)) || u_min(i) > u_max(i)) return false;
+    u_min_ = u_min;
+    u_max_ = u_max;
+    return true;
+  }
+
+  /// u = clamp(u_trim - K (x - x_ref), u_min, u_max). Returns true if any input was limited.
+  /// A non-finite command entry (non-finite x or x_ref) is replaced by the clamped trim input
+  /// and also reported as limited. Before the first successful design K = 0 (u = u_trim).
+  bool control(const StateVec& x, const StateVec& x_ref, InputVec& u) const noexcept {
+    const StateVec e = x - x_ref;
+    u = u_trim_;
+    u.noalias() -= K_ * e;
+    bool limited = false;
+    for (int i = 0; i < M; ++i) {
+      S ui = u(i);
+      if (!std::isfinite(ui)) {
+        ui = u_trim_(i);
+        limited = true;
+      }
+      if (ui < u_min_(i)) {
+        ui = u_min_(i);
+        limited = true;
+      } else if (ui > u_max_(i)) {
+        ui = u_max_(i);
+        limited = true;
+      }
+      u(i) = ui;
+    }
+    return limited;
+  }
+
+  bool designed() const noexcept { return designed_; }
+  DareStatus status() const noexcept { return status_; }  ///< of the last design()
+  const Gain& gain() const noexcept { return K_; }          ///< u = u_trim - K (x - x_ref)
+  const StateVec& x_trim() const noexcept { return x_trim_; }
+  const InputVec& u_trim() const noexcept { return u_trim_; }
+  const InputVec& u_min() const noexcept { return u_min_; }
+  const InputVec& u_max() const noexcept { return u_max_; }
+  const StateMat& A() const noexcept { return A_; }  ///< last linearisation
+  const InputMat& B() const noexcept { return B_; }
+  /// |step(x_trim, u_trim) - x_trim|_inf of the last design(): 0 at an exact equilibrium.
+  S trim_defect() const noexcept { return trim_defect_; }
+  /// DARE solution, iterations and residual of the last design().
+  const DareResult<N, M, S>& dare() const noexcept { return dare_; }
+
+ private:
+  Gain K_;
+  StateVec x_trim_;
+  InputVec u_trim_, u_min_, u_max_;
+  StateMat A_;
+  InputMat B_;
+  StateVec x_next_;
+  DareResult<N, M, S> dare_;
+  S trim_defect_ = S(0);
+  DareStatus status_ = DareStatus::kNoConvergence;
+  bool designed_ = false;
+};
+
+// ---- the slung load -----------------------------------------------------------------------
+using SlungLoadLqr = Lqr<kNx, kNu, double>;
+using SlungLoadDareSolver = DareSolver<kNx, kNu, double>;
+
+/// Slung-load LQR with weight matrices; rotor bounds from model.params().
+inline DareStatus design_lqr(SlungLoadLqr& lqr, const SlungLoadDiscrete& model,
+                             const VectorX& x_trim, const VectorU& u_trim, const MatrixXX& Q,
+                             const Eigen::Matrix<double, kNu, kNu>& R,
+                             SlungLoadDareSolver& solver) noexcept {
+  const Params& p = model.params();
+  lqr.set_input_bounds(VectorU::Constant(p.rotor_speed_min), VectorU::Constant(p.rotor_speed_max));
+  return lqr.design(model, x_trim, u_trim, Q, R, solver);
+}
+
+/// Slung-load LQR with TrackingWeights (Q = state_weight_matrix, R = input_weight_matrix).
+inline DareStatus design_lqr(SlungLoadLqr& lqr, const SlungLoadDiscrete& model,
+                             const VectorX& x_trim, const VectorU& u_trim,
+                             const TrackingWeights& w, SlungLoadDareSolver& solver) noexcept {
+  if (invalid_weight(w) != nullptr) return DareStatus::kInvalidWeights;
+  return design_lqr(lqr, model, x_trim, u_trim, state_weight_matrix(w), input_weight_matrix(w),
+                    solver);
+}
+
+}  // namespace slungload
