@@ -21,3 +21,9 @@ for a in "$@"; do [ "$a" = "--out" ] && has_out=1; done
 [ $has_out -eq 1 ] || args+=(--out "$out")
 "$build/apps/spiral_sim" "${args[@]}"
 "$here/.venv/bin/python" "$here/scripts/plot_results.py" "$out"
+# The README shows the figures of the default experiment from docs/figures/.
+if [ "$out" = "$here/results" ] && [ $# -eq 0 ]; then
+  mkdir -p "$here/docs/figures"
+  cp "$out"/figures/*.png "$here/docs/figures/"
+  cp "$out/comparison.json" "$here/docs/figures/comparison.json"
+fi

@@ -10,3 +10,5 @@
 #include "slungload/reference.hpp"
 #include "slungload/dare.hpp"
 #include "slungload/lqr.hpp"
+#include "slungload/box_qp.hpp"
+#include "slungload/ilqr.hpp"

@@ -1,0 +1,3 @@
+# iLQR benchmarks: building blocks (linearize, Riccati step, box QP), backward pass per knot
+# with and without linearisation, one iteration at 1,000 / 40,000 knots, the 40 s spiral.
+slungload_add_bench(bench_ilqr SOURCES ${CMAKE_CURRENT_LIST_DIR}/bench_ilqr.cpp)
