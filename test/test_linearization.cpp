@@ -187,7 +187,7 @@ GainComparison compare_gains(const Params& p, double dt, SlungLoadDareSolver& so
     const SlungLoadDiscrete model(p, dt, m);
     SlungLoadLqr lqr;
     EXPECT_EQ(design_lqr(lqr, model, x, u, w, solver), DareStatus::kOk);
-    const double d = (lqr.gain() - zoh.K).norm() / zoh.K.norm();
+    const double d = (lqr.gain() + zoh.K).norm() / zoh.K.norm();  // gain = -K_dare
     (m == DiscreteMethod::kRk4 ? g.rk4 : g.euler) = d;
   }
   return g;

@@ -147,13 +147,13 @@ TEST_F(HoverLqr, DareResidualGainAndLyapunovIdentity) {
   EXPECT_LE(residual, 1e-9);
   // Gain K = S^-1 B'PA.
   const Eigen::Matrix<double, kNu, kNx> K = S.inverse() * BtPA;
-  EXPECT_LE((lqr->gain() - K).norm(), 1e-9 * K.norm());
+  EXPECT_LE((lqr->gain() + K).norm(), 1e-9 * K.norm());  // u = u_trim + gain (x - x_ref): gain = -K
   // P symmetric positive definite (Q > 0).
   EXPECT_LE((P - P.transpose()).norm(), 1e-14 * P.norm());
   const Eigen::SelfAdjointEigenSolver<MatrixXX> pe(P);
   EXPECT_GT(pe.eigenvalues().minCoeff(), 0.0);
   // Lyapunov form of the DARE: P = Acl' P Acl + Q + K' R K with Acl = A - B K.
-  const MatrixXX Acl = A - B * lqr->gain();
+  const MatrixXX Acl = A + B * lqr->gain();
   const MatrixXX lyap =
       Acl.transpose() * P * Acl + Q + lqr->gain().transpose() * R * lqr->gain();
   EXPECT_LE((P - lyap).norm(), 1e-9 * P.norm());
@@ -161,7 +161,7 @@ TEST_F(HoverLqr, DareResidualGainAndLyapunovIdentity) {
 
 TEST_F(HoverLqr, ClosedLoopIsStable) {
   ASSERT_EQ(design_lqr(*lqr, model, x_trim, u_trim, TrackingWeights{}, *solver), DareStatus::kOk);
-  const MatrixXX Acl = lqr->A() - lqr->B() * lqr->gain();
+  const MatrixXX Acl = lqr->A() + lqr->B() * lqr->gain();
   const Eigen::EigenSolver<MatrixXX> es(Acl, false);
   const double rho = es.eigenvalues().cwiseAbs().maxCoeff();
   std::printf("closed loop: spectral radius %.9f (slowest mode %.3f 1/s)\n", rho,
@@ -213,7 +213,7 @@ TEST_F(HoverLqr, PaperWeightsDetectabilityDecidesTheStatus) {
   const DareStatus st = design_lqr(*lqr, model, x_trim, u_trim, Q, R, *solver);
   if (detectable) {
     ASSERT_EQ(st, DareStatus::kOk);
-    const MatrixXX Acl = A - B * lqr->gain();
+    const MatrixXX Acl = A + B * lqr->gain();
     EXPECT_LT(Eigen::EigenSolver<MatrixXX>(Acl, false).eigenvalues().cwiseAbs().maxCoeff(), 1.0);
   } else {
     EXPECT_EQ(st, DareStatus::kNotDetectable);
@@ -236,16 +236,16 @@ TEST_F(HoverLqr, PaperWeightsDetectabilityDecidesTheStatus) {
 
 TEST_F(HoverLqr, ControlSaturatesAndReportsIt) {
   ASSERT_EQ(design_lqr(*lqr, model, x_trim, u_trim, TrackingWeights{}, *solver), DareStatus::kOk);
-  const MatrixXU K = lqr->gain().transpose();  // for the arithmetic below
+  const MatrixXU K = -lqr->gain().transpose();  // textbook sign, for the arithmetic below
   VectorU u;
   // At the reference: u = u_trim, nothing limited.
-  EXPECT_FALSE(lqr->control(x_trim, x_trim, u));
+  EXPECT_EQ(lqr->control(0.0, x_trim, x_trim, u), ControlStatus::kOk);
   EXPECT_LE((u - u_trim).norm(), 1e-12);
   // Small error: the linear law, unclamped.
   VectorX x = x_trim;
   x(x_pos(qi::kZP)) -= 1e-3;
   x(x_vel(qi::kPhi1)) += 1e-3;
-  EXPECT_FALSE(lqr->control(x, x_trim, u));
+  EXPECT_EQ(lqr->control(0.0, x, x_trim, u), ControlStatus::kOk);
   const VectorU lin = u_trim - K.transpose() * (x - x_trim);
   EXPECT_LE((u - lin).norm(), 1e-9 * lin.norm());
   // Payload 5 m below its reference: the law asks for more than rotor_speed_max.
@@ -253,21 +253,28 @@ TEST_F(HoverLqr, ControlSaturatesAndReportsIt) {
   x(x_pos(qi::kZP)) -= 5.0;
   const VectorU big = u_trim - K.transpose() * (x - x_trim);
   ASSERT_GT(big.maxCoeff(), params.rotor_speed_max);  // premise of the test
-  EXPECT_TRUE(lqr->control(x, x_trim, u));
+  EXPECT_EQ(lqr->control(0.0, x, x_trim, u), ControlStatus::kLimited);
   for (int j = 0; j < kNu; ++j) {
     const double expected = std::min(std::max(big(j), params.rotor_speed_min), params.rotor_speed_max);
     EXPECT_EQ(u(j), expected) << "rotor " << j;
   }
   // Far above: the law asks for negative speeds, clamped to rotor_speed_min.
   x(x_pos(qi::kZP)) = x_trim(x_pos(qi::kZP)) + 5.0;
-  EXPECT_TRUE(lqr->control(x, x_trim, u));
+  EXPECT_EQ(lqr->control(0.0, x, x_trim, u), ControlStatus::kLimited);
   EXPECT_GE(u.minCoeff(), params.rotor_speed_min);
   EXPECT_EQ(u.minCoeff(), params.rotor_speed_min);
-  // Non-finite state: the trim input, reported as limited.
+  // Non-finite state: the trim input, reported as a fallback (never a NaN command).
   x = x_trim;
   x(3) = std::nan("");
-  EXPECT_TRUE(lqr->control(x, x_trim, u));
+  EXPECT_EQ(lqr->control(0.0, x, x_trim, u), ControlStatus::kFallback);
   EXPECT_EQ(u, u_trim);
+  // Non-finite reference: the same.
+  EXPECT_EQ(lqr->control(0.0, x_trim, x, u), ControlStatus::kFallback);
+  EXPECT_EQ(u, u_trim);
+  // Before any design: kFailed, u = the (zero) trim inside the bounds.
+  const SlungLoadLqr fresh;
+  EXPECT_EQ(fresh.control(0.0, x_trim, x_trim, u), ControlStatus::kFailed);
+  EXPECT_TRUE(u.allFinite());
 }
 
 TEST_F(HoverLqr, InvalidTrackingWeights) {
@@ -290,7 +297,8 @@ TEST_F(HoverLqr, DesignAndControlDoNotAllocate) {
   Eigen::internal::set_is_malloc_allowed(false);
   const DareStatus st = design_lqr(*lqr, model, x_trim, u_trim, w, *solver);
   bool limited = false;
-  for (int i = 0; i < 1000; ++i) limited = lqr->control(x, x_trim, u) || limited;
+  for (int i = 0; i < 1000; ++i)
+    limited = lqr->control(0.0, x, x_trim, u) != ControlStatus::kOk || limited;
   Eigen::internal::set_is_malloc_allowed(true);
   const long news = g_operator_new_calls - news_before;
   EXPECT_EQ(st, DareStatus::kOk);

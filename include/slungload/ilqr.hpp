@@ -195,7 +195,7 @@ class Ilqr {
   // ---- set-up (may allocate) ----------------------------------------------------------------
 
   /// Allocates every per-knot array for N knots (N controls, N+1 states) and resets
-  /// references and controls to zero. Returns false (and releases storage) for N < 1.
+  /// references, controls and gains to zero. Returns false (and empties the arrays) for N < 1.
   bool reserve(int N) {
     horizon_ = N > 0 ? N : 0;
     const std::size_t ns = static_cast<std::size_t>(horizon_ + (horizon_ > 0 ? 1 : 0));
@@ -234,7 +234,9 @@ class Ilqr {
   }
   const IlqrOptions& options() const { return options_; }
 
-  /// Weights: Q, Qf symmetric PSD (n x n), R symmetric PD (m x m). Returns false if invalid.
+  /// Weights Q, Qf (n x n) and R (m x m). Returns false unless all are finite and symmetric and
+  /// R is positive definite (Q, Qf >= 0 is the caller's responsibility). Diagonal weights (as
+  /// from weights.hpp) switch the cost terms to element-wise products.
   bool set_weights(const StateMat& Q, const InputWeight& R, const StateMat& Qf) {
     if (!Q.allFinite() || !R.allFinite() || !Qf.allFinite()) return false;
     if (!symmetric(Q) || !symmetric(Qf) || !symmetric(R)) return false;

@@ -4,7 +4,8 @@
 //   design:   (A, B) = d step / d (x, u) at the trim, through the linearisation contract
 //             model.linearize(x_trim, u_trim, x_next, A, B)            (discrete.hpp)
 //             P, K from the DARE with weights Q (N x N, PSD), R (M x M, PD)   (dare.hpp)
-//   control:  u = sat(u_trim - K (x - x_ref)),  sat = clamp to [u_min, u_max] per input
+//   control:  u = sat(u_trim + K (x - x_ref)),  sat = clamp to [u_min, u_max] per input,
+//             K = -K_dare (the sign convention of controller.hpp: u = u_ref + K (x - x_ref))
 //
 // The stage cost is 1/2 e^T Q e + 1/2 du^T R du with e = x - x_ref, du = u - u_trim, as in
 // weights.hpp. control() is noexcept and allocation-free; design() needs a DareSolver, whose
@@ -13,6 +14,7 @@
 #include <cmath>
 #include <limits>
 
+#include "slungload/controller.hpp"
 #include "slungload/dare.hpp"
 #include "slungload/discrete.hpp"
 #include "slungload/weights.hpp"
@@ -64,7 +66,7 @@ class Lqr {
     }
     status_ = solver.solve(A_, B_, Q, R, dare_);
     if (status_ == DareStatus::kOk) {
-      K_ = dare_.K;
+      K_ = -dare_.K;
       x_trim_ = x_trim;
       u_trim_ = u_trim;
       designed_ = true;
@@ -81,35 +83,39 @@ class Lqr {
     return true;
   }
 
-  /// u = clamp(u_trim - K (x - x_ref), u_min, u_max). Returns true if any input was limited.
-  /// A non-finite command entry (non-finite x or x_ref) is replaced by the clamped trim input
-  /// and also reported as limited. Before the first successful design K = 0 (u = u_trim).
-  bool control(const StateVec& x, const StateVec& x_ref, InputVec& u) const noexcept {
-    const StateVec e = x - x_ref;
-    u = u_trim_;
-    u.noalias() -= K_ * e;
-    bool limited = false;
-    for (int i = 0; i < M; ++i) {
-      S ui = u(i);
-      if (!std::isfinite(ui)) {
-        ui = u_trim_(i);
-        limited = true;
-      }
-      if (ui < u_min_(i)) {
-        ui = u_min_(i);
-        limited = true;
-      } else if (ui > u_max_(i)) {
-        ui = u_max_(i);
-        limited = true;
-      }
-      u(i) = ui;
+  /// The controller interface (controller.hpp): u = clamp(u_trim + K (x - x_ref)).
+  ///   kOk / kLimited: the gain law (kLimited: an input was clamped);
+  ///   kFallback: x or x_ref has a non-finite entry, u = clamp(u_trim) (hold the trim);
+  ///   kFailed: no successful design yet, u = clamp(u_trim) (zero before any trim is known).
+  /// t is unused (the law is time-invariant).
+  ControlStatus control(double /*t*/, const StateVec& x, const StateVec& x_ref,
+                        InputVec& u) const noexcept {
+    return control(x, x_ref, u);
+  }
+  ControlStatus control(const StateVec& x, const StateVec& x_ref, InputVec& u) const noexcept {
+    if (!designed_) {
+      u = u_trim_;
+      clamp_to_bounds(u, u_min_, u_max_);
+      return ControlStatus::kFailed;
     }
-    return limited;
+    if (!x.allFinite() || !x_ref.allFinite()) {
+      u = u_trim_;
+      clamp_to_bounds(u, u_min_, u_max_);
+      return ControlStatus::kFallback;
+    }
+    u = u_trim_;
+    u.noalias() += K_ * (x - x_ref);
+    if (!u.allFinite()) {  // overflow of a huge but finite error
+      u = u_trim_;
+      clamp_to_bounds(u, u_min_, u_max_);
+      return ControlStatus::kFallback;
+    }
+    return clamp_to_bounds(u, u_min_, u_max_) ? ControlStatus::kLimited : ControlStatus::kOk;
   }
 
   bool designed() const noexcept { return designed_; }
   DareStatus status() const noexcept { return status_; }  ///< of the last design()
-  const Gain& gain() const noexcept { return K_; }          ///< u = u_trim - K (x - x_ref)
+  const Gain& gain() const noexcept { return K_; }  ///< u = u_trim + K (x - x_ref), K = -K_dare
   const StateVec& x_trim() const noexcept { return x_trim_; }
   const InputVec& u_trim() const noexcept { return u_trim_; }
   const InputVec& u_min() const noexcept { return u_min_; }

@@ -1,0 +1,92 @@
+#pragma once
+// The time-varying feedback of an optimised plan (the offline iLQR) as a controller of the
+// interface in controller.hpp.
+//
+// A plan is a trajectory (x*_t, u*_t, K_t), t = 0 .. N-1, on a grid of period dt starting at
+// t_start, with input bounds [u_min, u_max]. At time t the knot is i = floor((t - t_start)/dt
+// + 1e-6) (the knot whose period contains t) and the law is
+//   u = clamp(u*_i + K_i (x - x*_i), u_min, u_max)        (the sign convention of controller.hpp)
+// x_ref is not used: the plan already encodes the reference it was optimised for.
+//   kOk / kLimited   the law at knot i
+//   kFallback        x non-finite: u = clamp(u*_i) (the plan's open-loop command); or t past
+//                    the plan's end: the law at the last knot, u*_{N-1} + K_{N-1} (x - x*_{N-1});
+//                    or t before its start: the law at knot 0
+//   kFailed          not armed (arm() was not called, or refused the plan): u = u_safe
+// arm() refuses a plan whose solve did not end in an accepted status (ilqr.hpp: converged,
+// or the iteration limit when accept_iteration_limit), so gains from a failed backward pass
+// are never flown.
+#include <cmath>
+
+#include "slungload/controller.hpp"
+#include "slungload/ilqr.hpp"
+
+namespace slungload {
+
+template <class Solver>
+class PlanController {
+ public:
+  using StateVec = typename Solver::StateVec;
+  using InputVec = typename Solver::InputVec;
+
+  /// u_safe: the command of kFailed (e.g. the trim input).
+  explicit PlanController(const InputVec& u_safe) noexcept : u_safe_(u_safe) {}
+
+  /// Flies `plan` (which must outlive this controller) from t_start with knot period dt.
+  /// Returns false (and stays disarmed) when the solve's status is not accepted or dt <= 0.
+  bool arm(const Solver& plan, double t_start, double dt, bool accept_iteration_limit = true) noexcept {
+    plan_ = nullptr;
+    const IlqrStatus s = plan.status();
+    const bool accepted =
+        s == IlqrStatus::kConverged || (accept_iteration_limit && s == IlqrStatus::kIterationLimit);
+    if (!accepted || !(dt > 0.0) || !std::isfinite(t_start) || plan.horizon() < 1) return false;
+    plan_ = &plan;
+    t_start_ = t_start;
+    dt_ = dt;
+    return true;
+  }
+  bool armed() const noexcept { return plan_ != nullptr; }
+
+  ControlStatus control(double t, const StateVec& x, const StateVec& /*x_ref*/,
+                        InputVec& u) const noexcept {
+    if (plan_ == nullptr) {
+      u = u_safe_;
+      return ControlStatus::kFailed;
+    }
+    const Solver& p = *plan_;
+    const int N = p.horizon();
+    bool outside = false;
+    int i = 0;
+    const double s = (t - t_start_) / dt_ + 1e-6;
+    if (!(s >= 0.0)) {  // before the start, or t non-finite
+      outside = true;
+    } else if (s >= static_cast<double>(N)) {
+      i = N - 1;
+      outside = true;
+    } else {
+      i = static_cast<int>(s);
+    }
+    if (!x.allFinite()) {
+      u = p.control(i);
+      clamp_to_bounds(u, p.input_lower_bound(), p.input_upper_bound());
+      return ControlStatus::kFallback;
+    }
+    u = p.control(i);
+    u.noalias() += p.gain(i) * (x - p.state(i));
+    if (!u.allFinite()) {
+      u = p.control(i);
+      clamp_to_bounds(u, p.input_lower_bound(), p.input_upper_bound());
+      return ControlStatus::kFallback;
+    }
+    const bool limited = clamp_to_bounds(u, p.input_lower_bound(), p.input_upper_bound());
+    if (outside) return ControlStatus::kFallback;
+    return limited ? ControlStatus::kLimited : ControlStatus::kOk;
+  }
+
+ private:
+  const Solver* plan_ = nullptr;
+  InputVec u_safe_;
+  double t_start_ = 0.0;
+  double dt_ = 1.0;
+};
+
+}  // namespace slungload

@@ -1,0 +1,33 @@
+#pragma once
+// Setting up a tracking problem for a horizon solver (the iLQR, later the MPC) from a payload
+// reference: the one place the "reference over a horizon" set-up is written.
+//
+//   xref_t = reference_state(reference(t0 + t dt), x_trim),  t = 0 .. N
+//   uref_t = u_trim,                                         t = 0 .. N-1
+//
+// Solver: anything with horizon(), set_reference(t, x) and set_input_reference(u) (ilqr.hpp).
+#include "slungload/reference.hpp"
+#include "slungload/state.hpp"
+
+namespace slungload {
+
+/// Fills the solver's state references from `reference` sampled at t0 + t dt and its input
+/// reference with u_trim. Returns false if a sample is non-finite (the solver's references
+/// are then partly written).
+template <class Solver>
+inline bool set_tracking_reference(Solver& solver, const PayloadReference& reference,
+                                   const VectorX& x_trim, const VectorU& u_trim, double t0,
+                                   double dt) noexcept {
+  VectorX x_ref;
+  PayloadSample s;
+  for (int t = 0; t <= solver.horizon(); ++t) {
+    reference.sample(t0 + static_cast<double>(t) * dt, s);
+    reference_state(s, x_trim, x_ref);
+    if (!x_ref.allFinite()) return false;
+    solver.set_reference(t, x_ref);
+  }
+  solver.set_input_reference(u_trim);
+  return true;
+}
+
+}  // namespace slungload
