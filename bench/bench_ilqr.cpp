@@ -1,9 +1,16 @@
 // iLQR benchmarks (Google Benchmark; single thread). Run, e.g.
 //   taskset -c 1 build/bench/bench_ilqr --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 // Counters:
-//   us_per_knot   wall time of one backward pass divided by the horizon
+//   us_per_knot   wall time of the timed call (backward pass / iteration) over the horizon
 //   iterations / backward_passes / rollouts   of the timed solve
-//   peak_rss_MB   peak resident set of the process (getrusage), solver_MB   per-knot arrays
+//   peak_rss_MB   peak resident set of the process so far (getrusage): run BM_Spiral40s alone
+//                 (--benchmark_filter=Spiral) to see the solve's own peak; the 40,000-knot
+//                 iteration benchmarks before it hold two solvers (~2 x 102 MB) at once
+//   solver_MB     the solver's per-knot arrays (bytes_per_knot x knots)
+// Numbers depend on the build flags: the project default (-O3, SSE2 baseline) or, for the
+// hardware's vector units, -DCMAKE_CXX_FLAGS="-march=native" (with GCC 12.0-12.2 and
+// SLUNGLOAD_WERROR=ON add -Wno-maybe-uninitialized -Wno-uninitialized: GCC bug 105593 in
+// avx512fintrin.h fires inside Eigen's AVX-512 kernels).
 #include <benchmark/benchmark.h>
 
 #include <sys/resource.h>

@@ -730,10 +730,33 @@ TEST(IlqrSlungLoad, TightRotorBoundsBindAndProjectedGradientVanishes) {
   EXPECT_GT(g.max_abs, 1e3 * g.max_projected) << "the raw gradient is nonzero at active bounds";
 }
 
+/// Largest relative deviation of the solver's K_t from the finite-horizon LQR gains of the
+/// linearisation along the solver's (x_t, u_t), computed here by the plain recursion
+///   S_N = Qf,  G = R + B^T S B,  L = -G^-1 B^T S A,  S = Q + A^T S (A + B L)
+/// on Jacobians evaluated in the test (valid when no bound is active and mu = 0).
+double tvlqr_gain_mismatch(const SlungLoadDiscrete& model, const SlSolver& s) {
+  const TrackingWeights w;
+  const MatrixXX Q = state_weight_matrix(w);
+  const Eigen::Matrix<double, 8, 8> R = input_weight_matrix(w);
+  MatrixXX S = Q, A;
+  MatrixXU B;
+  VectorX xn;
+  double worst = 0.0;
+  for (int t = s.horizon() - 1; t >= 0; --t) {
+    model.linearize(s.state(t), s.control(t), xn, A, B);
+    const Eigen::Matrix<double, 8, 8> G = R + B.transpose() * S * B;
+    const Eigen::Matrix<double, 8, 26> L = -G.ldlt().solve(B.transpose() * S * A);
+    const MatrixXX Sn = Q + A.transpose() * S * (A + B * L);
+    S = 0.5 * (Sn + Sn.transpose());
+    worst = std::max(worst, (s.gain(t) - L).lpNorm<Eigen::Infinity>() /
+                                L.lpNorm<Eigen::Infinity>());
+  }
+  return worst;
+}
+
 TEST(IlqrSlungLoad, GainsAreTheTimeVaryingLqrOfTheOptimum) {
-  // After convergence, K_t must be the finite-horizon LQR gains of the linearisation along
-  // (x*, u*) (bounds inactive here): plain recursion S_N = Qf, G = R + B^T S B,
-  // L = -G^-1 B^T S A, S = Q + A^T S (A + B L), on the Jacobians evaluated in the test.
+  // After convergence, K_t must be the LQR gains of the linearisation along (x*, u*)
+  // (default bounds, inactive here).
   const Params p;
   const Trim tr = hover_trim(p);
   const SlungLoadDiscrete model(p, 1e-3);
@@ -745,24 +768,32 @@ TEST(IlqrSlungLoad, GainsAreTheTimeVaryingLqrOfTheOptimum) {
     ASSERT_TRUE((s.control(t).array() > p.rotor_speed_min).all());
     ASSERT_TRUE((s.control(t).array() < p.rotor_speed_max).all());
   }
-  const TrackingWeights w;
-  const MatrixXX Q = state_weight_matrix(w);
-  const Eigen::Matrix<double, 8, 8> R = input_weight_matrix(w);
-  MatrixXX S = Q, A;
-  MatrixXU B;
-  VectorX xn;
-  double worst = 0.0;
-  for (int t = N - 1; t >= 0; --t) {
-    model.linearize(s.state(t), s.control(t), xn, A, B);
-    const Eigen::Matrix<double, 8, 8> G = R + B.transpose() * S * B;
-    const Eigen::Matrix<double, 8, 26> L = -G.ldlt().solve(B.transpose() * S * A);
-    const MatrixXX Sn = Q + A.transpose() * S * (A + B * L);
-    S = 0.5 * (Sn + Sn.transpose());
-    worst = std::max(worst, (s.gain(t) - L).lpNorm<Eigen::Infinity>() /
-                                L.lpNorm<Eigen::Infinity>());
-  }
   // two Riccati recursions in different algebraic forms over 400 steps: round-off level
-  EXPECT_LE(worst, 1e-9);
+  EXPECT_LE(tvlqr_gain_mismatch(model, s), 1e-9);
+}
+
+TEST(IlqrSlungLoad, IterationLimitStillReturnsGainsOfTheReturnedTrajectory) {
+  // With refresh_gains (default) the solver ends an iteration-limited solve with one more
+  // backward pass, so K_t belong to the returned (x, u), not to the previous iterate.
+  const Params p;
+  const Trim tr = hover_trim(p);
+  const SlungLoadDiscrete model(p, 1e-3);
+  constexpr int N = 300;
+  IlqrOptions o;
+  o.max_iterations = 2;
+  SlSolver s(model, N, o);
+  setup_spiral(s, tr, p, 0.0, 1e-3);
+  ASSERT_EQ(s.solve(tr.x), IlqrStatus::kIterationLimit);
+  EXPECT_EQ(s.stats().backward_passes, 3);
+  EXPECT_EQ(s.num_iteration_stats(), 3);
+  EXPECT_LE(tvlqr_gain_mismatch(model, s), 1e-9);
+  // without the refresh the gains are those of the previous iterate: measurably different
+  o.refresh_gains = false;
+  ASSERT_TRUE(s.set_options(o));
+  s.set_controls(tr.u);
+  ASSERT_EQ(s.solve(tr.x), IlqrStatus::kIterationLimit);
+  EXPECT_EQ(s.stats().backward_passes, 2);
+  EXPECT_GT(tvlqr_gain_mismatch(model, s), 1e-7);
 }
 
 }  // namespace
