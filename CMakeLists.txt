@@ -7,6 +7,7 @@ option(SLUNGLOAD_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(SLUNGLOAD_BUILD_APPS "Build spiral_sim and model_eval (need CLI11, nlohmann_json, tomlplusplus)" ON)
 option(SLUNGLOAD_BUILD_BENCH "Build the Google Benchmark suite" OFF)
 option(SLUNGLOAD_WERROR "Treat warnings as errors in the project's own targets" OFF)
+option(SLUNGLOAD_NATIVE "Compile the project's own targets with -march=native (benchmarks)" OFF)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -32,6 +33,12 @@ add_library(slungload_warnings INTERFACE)
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   target_compile_options(slungload_warnings INTERFACE
     -Wall -Wextra -Wpedantic -Wshadow -Wconversion $<$<BOOL:${SLUNGLOAD_WERROR}>:-Werror>)
+  if(SLUNGLOAD_NATIVE)
+    # The hardware's vector units for the project's own targets (never exported). GCC 12.0-12.2
+    # warns inside its own AVX-512 headers (bug 105593): silence that pair under -march=native.
+    target_compile_options(slungload_warnings INTERFACE -march=native
+      $<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized -Wno-uninitialized>)
+  endif()
 endif()
 
 set(SLUNGLOAD_EXPORT_TARGETS slungload_core)

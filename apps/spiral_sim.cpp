@@ -1,20 +1,25 @@
-// spiral_sim: the paper's section-4 experiment. The payload of the two-quadrotor system
-// tracks the spiral x = 0.2 t sin(0.3 t), y = 0.2 t cos(0.3 t), z = 1 + t/10 on the CVODE
-// plant at a 1 ms control period, with the LQR baseline, the iLQR, both, or open loop.
-// Writes <controller>.csv and <controller>_summary.json (and comparison.json for "both")
-// into --out; prints a table. Invalid options or config values: message naming them,
-// exit 2, no output files. A plant failure (slack rope, singularity, integrator): exit 1,
-// no output files.
+// spiral_sim: the paper's section-4 experiment and its extensions. The payload of the
+// two-quadrotor system tracks a reference (the paper's spiral by default; hover, a
+// figure-eight, or a path from a CSV file) on the CVODE plant at a 1 ms control period, with
+// the LQR baseline, the offline iLQR, the receding-horizon MPC, or open loop.
+//
+// This program is only the command line, the configuration, the output and the progress:
+// the closed loop is the library's (closed_loop.hpp run_closed_loop with MetricsObserver),
+// the controllers are the library's (lqr.hpp, ilqr.hpp + plan_controller.hpp).
+//
+// Writes <controller>.csv and <controller>_summary.json (and comparison.json for "both" and "all") into
+// --out, all or nothing (io::OutputStage). Exit status: 0 ok; 2 invalid option, config value
+// or input file (message naming it, no output); 1 a failure while running (slack rope,
+// singular configuration, integrator error, iLQR not converged: the reason on stderr, no
+// output).
 #include <sys/resource.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <filesystem>
-#include <fstream>
+#include <exception>
 #include <iostream>
-#include <map>
 #include <memory>
 #include <sstream>
 #include <string>
@@ -25,20 +30,16 @@
 
 #include "config.hpp"
 #include "csv.hpp"
-#include "slungload/ilqr.hpp"
-#include "slungload/lqr.hpp"
+#include "reference_factory.hpp"
+#include "run_output.hpp"
 #include "slungload/sim/cvode_plant.hpp"
 #include "slungload/slungload.hpp"
 #include "slungload/trim/trim.hpp"
 
-namespace fs = std::filesystem;
 using namespace slungload;
 using Clock = std::chrono::steady_clock;
 
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
-constexpr double kDeg = kPi / 180.0;
 
 /// A failure while running (not a usage error): exit status 1.
 struct RunError : std::runtime_error {
@@ -55,201 +56,62 @@ double peak_rss_mb() {
   return static_cast<double>(r.ru_maxrss) / 1024.0;  // ru_maxrss is in KiB on Linux
 }
 
-// ---- CSV layout ------------------------------------------------------------------------
-constexpr int kColT = 0;
-constexpr int kColRef = 1;             // xP_ref, yP_ref, zP_ref
-constexpr int kColX = 4;               // 26 states
-constexpr int kColU = kColX + kNx;     // 8 rotor speeds
-constexpr int kColTension = kColU + kNu;
-constexpr int kNumCols = kColTension + 2;
-
-std::vector<std::string> csv_header() {
-  std::vector<std::string> h;
-  h.push_back("t [s]");
-  for (const char* n : {"xP_ref [m]", "yP_ref [m]", "zP_ref [m]"}) h.push_back(n);
-  for (int i = 0; i < kNq; ++i) {
-    const std::string n = coordinate_name(i);
-    const bool ang = coordinate_is_angle(i);
-    h.push_back(n + (ang ? " [rad]" : " [m]"));
-    h.push_back(n + "_dot" + (ang ? " [rad/s]" : " [m/s]"));
-  }
-  for (int j = 0; j < kNu; ++j) h.push_back("w" + std::to_string(j + 1) + " [rad/s]");
-  h.push_back("T1 [N]");
-  h.push_back("T2 [N]");
-  return h;
-}
-
-struct RunLog {
-  std::vector<double> rows;  // row-major, kNumCols per row
-  int saturated_steps = 0;
-  int control_steps = 0;
-  std::vector<double> step_us;
-  double wall_time_s = 0.0;
-  std::size_t num_rows() const { return rows.size() / kNumCols; }
-  const double* row(std::size_t i) const { return rows.data() + i * kNumCols; }
-};
-
 struct Setup {
   io::ExperimentConfig cfg;
   trim::TrimResult trim;
+  std::unique_ptr<PayloadReference> reference;
   VectorX x0;  // initial state of the plant
   int steps = 0;
 };
 
-/// Flies one controller on the CVODE plant. policy(k, x, x_ref, u) -> saturated?
-template <class Policy>
-RunLog fly(const std::string& name, const Setup& s, Policy&& policy) {
+/// One closed-loop run of `controller` on the CVODE plant: metrics, trajectory, summary.
+struct Flight {
+  ClosedLoopMetrics metrics;
+  io::TrajectoryRecorder trajectory;
+  double wall_time_s = 0.0;
+};
+
+template <class Controller>
+Flight fly(const std::string& name, const Setup& s, Controller& controller) {
   sim::PlantOptions po;
   po.rtol = s.cfg.plant.rtol;
   po.atol = s.cfg.plant.atol;
   sim::CvodePlant plant(s.cfg.params, po);
-  sim::StepReport rep = plant.reset(0.0, s.x0);
-  if (!rep.ok()) throw RunError(name + ": initial state: " + rep.message);
-  RunLog log;
-  log.rows.reserve(static_cast<std::size_t>(s.steps + 1) * kNumCols);
-  log.step_us.reserve(static_cast<std::size_t>(s.steps));
-  const double dt = s.cfg.dt;
-  VectorX x_ref;
-  VectorU u = s.trim.u;
-  const auto t_start = Clock::now();
-  double next_report = 5.0;
-  for (int k = 0; k <= s.steps; ++k) {
-    const double t = k * dt;
-    spiral_reference(s.cfg.spiral, s.trim.x, t, x_ref);
-    const VectorX& x = plant.state();
-    if (k < s.steps) {
-      const auto c0 = Clock::now();
-      const bool sat = policy(k, x, x_ref, u);
-      log.step_us.push_back(std::chrono::duration<double, std::micro>(Clock::now() - c0).count());
-      log.saturated_steps += sat ? 1 : 0;
-      ++log.control_steps;
-    }
-    // Tensions at (x, u): u is the input held over the next period (the last one at the end).
-    VectorQ q, qd, qdd;
-    split_state<VectorX, double>(x, q, qd);
-    Eigen::Vector2d T;
-    accelerations_and_tensions<double>(s.cfg.params, q, qd, u, qdd, T);
-    double row[kNumCols];
-    row[kColT] = t;
-    for (int i = 0; i < 3; ++i) row[kColRef + i] = x_ref(x_pos(qi::kXP + i));
-    for (int i = 0; i < kNx; ++i) row[kColX + i] = x(i);
-    for (int j = 0; j < kNu; ++j) row[kColU + j] = u(j);
-    row[kColTension] = T(0);
-    row[kColTension + 1] = T(1);
-    log.rows.insert(log.rows.end(), row, row + kNumCols);
-    if (k == s.steps) break;
-    rep = plant.advance(u, dt);
-    if (!rep.ok()) throw RunError(name + ": plant: " + rep.message);
-    if (t + dt >= next_report - 1e-9) {
-      std::fprintf(stderr, "%s: t = %5.1f / %.1f s\n", name.c_str(), t + dt, s.cfg.duration);
-      next_report += 5.0;
-    }
+  ClosedLoopOptions o;
+  o.duration = s.cfg.duration;
+  o.dt = s.cfg.dt;
+  MetricsObserver metrics(10.0);
+  Flight f;
+  io::ProgressObserver progress(name, s.cfg.duration);
+  const auto t0 = Clock::now();
+  const auto res = run_closed_loop(plant, controller, *s.reference, s.trim.x, s.x0, s.trim.u, o,
+                                   {&metrics, &f.trajectory, &progress});
+  f.wall_time_s = seconds_since(t0);
+  if (!res.ok()) {
+    std::ostringstream m;
+    m << name << ": " << to_string(res.status) << " at t = " << res.t_end << " s";
+    if (res.status == ClosedLoopStatus::kPlantFailed) m << ": " << res.plant_report.message;
+    throw RunError(m.str());
   }
-  log.wall_time_s = seconds_since(t_start);
-  return log;
+  f.metrics = metrics.metrics();
+  return f;
 }
 
-double median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
-  return v[v.size() / 2];
-}
-
-/// The summary metrics shared by every controller.
-nlohmann::json summarize(const std::string& controller, const Setup& s, const RunLog& log) {
-  double se = 0.0, se10 = 0.0, emax = 0.0, rope_dev = 0.0, yaw_dev = 0.0, tmin = 1e300;
-  double rope_rate2 = 0.0;
-  std::size_t n10 = 0;
-  const std::size_t n = log.num_rows();
-  const double t10 = s.cfg.duration - 10.0;
-  const int rope[4] = {qi::kAlpha1, qi::kBeta1, qi::kAlpha2, qi::kBeta2};
-  for (std::size_t i = 0; i < n; ++i) {
-    const double* r = log.row(i);
-    double e2 = 0.0;
-    for (int j = 0; j < 3; ++j) {
-      const double d = r[kColX + x_pos(qi::kXP + j)] - r[kColRef + j];
-      e2 += d * d;
-    }
-    se += e2;
-    emax = std::max(emax, std::sqrt(e2));
-    if (r[kColT] >= t10 - 1e-12) {
-      se10 += e2;
-      ++n10;
-    }
-    for (int a : rope) {
-      rope_dev = std::max(rope_dev, std::abs(r[kColX + x_pos(a)] - s.trim.x(x_pos(a))));
-      rope_rate2 += r[kColX + x_vel(a)] * r[kColX + x_vel(a)];
-    }
-    for (int a : {qi::kPsi1, qi::kPsi2})
-      yaw_dev = std::max(yaw_dev, std::abs(r[kColX + x_pos(a)] - s.trim.x(x_pos(a))));
-    tmin = std::min({tmin, r[kColTension], r[kColTension + 1]});
-  }
-  nlohmann::json j;
+nlohmann::json summarize(const std::string& controller, const Setup& s, const Flight& f) {
+  nlohmann::json j = io::summary_json(f.metrics);
   j["controller"] = controller;
+  j["reference"] = s.reference->name();
   j["duration_s"] = s.cfg.duration;
   j["dt_s"] = s.cfg.dt;
-  j["rms_error_m"] = std::sqrt(se / static_cast<double>(n));
-  j["max_error_m"] = emax;
-  j["final10s_rms_error_m"] = n10 ? std::sqrt(se10 / static_cast<double>(n10)) : 0.0;
-  j["max_rope_angle_dev_rad"] = rope_dev;
-  j["rms_rope_rate_rad_s"] = std::sqrt(rope_rate2 / (4.0 * static_cast<double>(n)));
-  j["max_yaw_dev_rad"] = yaw_dev;
-  j["min_tension_n"] = tmin;
-  j["saturated_fraction"] =
-      log.control_steps ? static_cast<double>(log.saturated_steps) / log.control_steps : 0.0;
-  j["step_time_us_median"] = median(log.step_us);
-  j["step_time_us_max"] =
-      log.step_us.empty() ? 0.0 : *std::max_element(log.step_us.begin(), log.step_us.end());
-  j["wall_time_s"] = log.wall_time_s;
+  j["wall_time_s"] = f.wall_time_s;
   j["config"] = io::to_json(s.cfg);
   return j;
 }
 
-// ---- output: every file is written to a temporary name and renamed at the end -------------
-struct PendingFile {
-  fs::path tmp, final_path;
-};
-
-class Output {
- public:
-  explicit Output(fs::path dir) : dir_(std::move(dir)) {}
-  ~Output() {
-    if (!committed_)
-      for (const auto& f : files_) {
-        std::error_code ec;
-        fs::remove(f.tmp, ec);
-      }
-  }
-  std::ofstream open(const std::string& name) {
-    PendingFile f{dir_ / ("." + name + ".tmp"), dir_ / name};
-    std::ofstream os(f.tmp);
-    if (!os) throw RunError("cannot write " + f.tmp.string());
-    files_.push_back(f);
-    return os;
-  }
-  void commit() {
-    for (const auto& f : files_) fs::rename(f.tmp, f.final_path);
-    committed_ = true;
-  }
-
- private:
-  fs::path dir_;
-  std::vector<PendingFile> files_;
-  bool committed_ = false;
-};
-
-void write_run(Output& out, const std::string& name, const RunLog& log,
+void write_run(io::OutputStage& out, const std::string& file, const Flight& f,
                const nlohmann::json& summary) {
-  {
-    std::ofstream os = out.open(name + ".csv");
-    io::CsvWriter w(os, 10);
-    w.header(csv_header());
-    for (std::size_t i = 0; i < log.num_rows(); ++i) w.row(log.row(i), kNumCols);
-    if (!os) throw RunError("write failed: " + name + ".csv");
-  }
-  std::ofstream js = out.open(name + "_summary.json");
-  js << summary.dump(2) << "\n";
-  if (!js) throw RunError("write failed: " + name + "_summary.json");
+  f.trajectory.write_csv(out.open(file + ".csv"), 10);
+  out.write(file + "_summary.json", summary.dump(2) + "\n");
 }
 
 // ---- command-line values ------------------------------------------------------------------
@@ -266,15 +128,10 @@ int coordinate_index(const std::string& name, bool& rate) {
 }
 
 double parse_number(const std::string& s, const std::string& what) {
-  std::size_t pos = 0;
   double v = 0.0;
-  try {
-    v = std::stod(s, &pos);
-  } catch (const std::exception&) {
-    pos = 0;
-  }
-  if (pos != s.size() || !std::isfinite(v))
-    throw io::ConfigError(what + ": '" + s + "' is not a finite number");
+  const char* reason = nullptr;
+  if (!io::parse_finite_double(s, v, reason))
+    throw io::ConfigError(what + ": '" + s + "' is not a finite number (" + reason + ")");
   return v;
 }
 
@@ -321,9 +178,9 @@ trim::TrimResult solve_trim_for(const io::ExperimentConfig& c) {
   r.payload_position = Eigen::Vector3d(c.trim.payload_position[0], c.trim.payload_position[1],
                                        c.trim.payload_position[2]);
   for (std::size_t k = 0; k < 2; ++k) {
-    r.alpha[k] = c.trim.alpha_deg[k] * kDeg;
-    r.beta[k] = c.trim.beta_deg[k] * kDeg;
-    r.yaw[k] = c.trim.yaw_deg[k] * kDeg;
+    r.alpha[k] = c.trim.alpha_deg[k] * kDegToRad;
+    r.beta[k] = c.trim.beta_deg[k] * kDegToRad;
+    r.yaw[k] = c.trim.yaw_deg[k] * kDegToRad;
   }
   return trim::solve_trim(c.params, r);
 }
@@ -338,6 +195,7 @@ void print_table(const std::vector<nlohmann::json>& sums) {
       {"max_yaw_dev_rad", "max yaw dev [rad]"},
       {"min_tension_n", "min tension [N]"},
       {"saturated_fraction", "saturated fraction"},
+      {"fallback_steps", "fallback steps"},
       {"step_time_us_median", "step time median [us]"},
       {"step_time_us_max", "step time max [us]"},
       {"solve_time_s", "iLQR solve time [s]"},
@@ -364,36 +222,43 @@ void print_table(const std::vector<nlohmann::json>& sums) {
 }
 
 // ---- controllers --------------------------------------------------------------------------
-nlohmann::json run_open_loop(const Setup& s, Output& out) {
-  const VectorU u_trim = s.trim.u;
-  const RunLog log = fly("open-loop", s, [&](int, const VectorX&, const VectorX&, VectorU& u) {
+
+/// Open loop: the trim input, always.
+struct TrimHold {
+  VectorU u_trim;
+  ControlStatus control(double, const VectorX&, const VectorX&, VectorU& u) const noexcept {
     u = u_trim;
-    return false;
-  });
-  nlohmann::json j = summarize("open-loop", s, log);
-  write_run(out, "open_loop", log, j);
+    return ControlStatus::kOk;
+  }
+};
+
+nlohmann::json run_open_loop(const Setup& s, io::OutputStage& out) {
+  TrimHold c{s.trim.u};
+  const Flight f = fly("open-loop", s, c);
+  nlohmann::json j = summarize("open-loop", s, f);
+  write_run(out, "open_loop", f, j);
   return j;
 }
 
-nlohmann::json run_lqr(const Setup& s, Output& out) {
+/// The LQR about the trim, designed on the controller's discrete model.
+void design(const Setup& s, SlungLoadLqr& lqr, SlungLoadDareSolver& solver) {
   const SlungLoadDiscrete model(s.cfg.params, s.cfg.dt, DiscreteMethod::kSemiImplicitEuler);
+  const DareStatus st = design_lqr(lqr, model, s.trim.x, s.trim.u, state_weight_matrix(s.cfg.weights),
+                                   input_weight_matrix(s.cfg.weights), solver);
+  if (st != DareStatus::kOk) throw RunError(std::string("lqr: DARE failed: ") + to_string(st));
+}
+
+nlohmann::json run_lqr(const Setup& s, io::OutputStage& out) {
   auto solver = std::make_unique<SlungLoadDareSolver>();
-  SlungLoadLqr lqr;
-  const DareStatus st = lqr.design(model, s.trim.x, s.trim.u, state_weight_matrix(s.cfg.weights),
-                                   input_weight_matrix(s.cfg.weights), *solver);
-  if (st != DareStatus::kOk)
-    throw RunError(std::string("lqr: DARE failed: ") + to_string(st));
-  lqr.set_input_bounds(VectorU::Constant(s.cfg.params.rotor_speed_min),
-                       VectorU::Constant(s.cfg.params.rotor_speed_max));
+  auto lqr = std::make_unique<SlungLoadLqr>();
+  design(s, *lqr, *solver);
   std::fprintf(stderr, "lqr: DARE converged in %d doubling steps, relative residual %.2e\n",
-               lqr.dare().iterations, lqr.dare().residual);
-  const RunLog log = fly("lqr", s, [&](int, const VectorX& x, const VectorX& x_ref, VectorU& u) {
-    return lqr.control(x, x_ref, u);
-  });
-  nlohmann::json j = summarize("lqr", s, log);
-  j["dare_iterations"] = lqr.dare().iterations;
-  j["dare_relative_residual"] = lqr.dare().residual;
-  write_run(out, "lqr", log, j);
+               lqr->dare().iterations, lqr->dare().residual);
+  const Flight f = fly("lqr", s, *lqr);
+  nlohmann::json j = summarize("lqr", s, f);
+  j["dare_iterations"] = lqr->dare().iterations;
+  j["dare_relative_residual"] = lqr->dare().residual;
+  write_run(out, "lqr", f, j);
   return j;
 }
 
@@ -406,7 +271,9 @@ bool print_progress(const IlqrIterationStats& it, void*) {
   return true;
 }
 
-nlohmann::json run_ilqr(const Setup& s, Output& out) {
+using SlungLoadIlqr = Ilqr<SlungLoadDiscrete>;
+
+nlohmann::json run_ilqr(const Setup& s, io::OutputStage& out) {
   const DiscreteMethod method = s.cfg.ilqr.discretisation == "rk4"
                                     ? DiscreteMethod::kRk4
                                     : DiscreteMethod::kSemiImplicitEuler;
@@ -414,19 +281,14 @@ nlohmann::json run_ilqr(const Setup& s, Output& out) {
   IlqrOptions opt;
   opt.max_iterations = s.cfg.ilqr.max_iterations;
   opt.cost_tolerance = s.cfg.ilqr.cost_tolerance;
-  auto solver = std::make_unique<Ilqr<SlungLoadDiscrete>>(model, s.steps, opt);
+  auto solver = std::make_unique<SlungLoadIlqr>(model, s.steps, opt);
   const MatrixXX Q = state_weight_matrix(s.cfg.weights);
   if (!solver->set_weights(Q, input_weight_matrix(s.cfg.weights), Q))
     throw RunError("ilqr: invalid weights");
-  const VectorU lo = VectorU::Constant(s.cfg.params.rotor_speed_min);
-  const VectorU hi = VectorU::Constant(s.cfg.params.rotor_speed_max);
-  solver->set_input_bounds(lo, hi);
-  VectorX x_ref;
-  for (int t = 0; t <= s.steps; ++t) {
-    spiral_reference(s.cfg.spiral, s.trim.x, t * s.cfg.dt, x_ref);
-    solver->set_reference(t, x_ref);
-  }
-  solver->set_input_reference(s.trim.u);
+  solver->set_input_bounds(VectorU::Constant(s.cfg.params.rotor_speed_min),
+                           VectorU::Constant(s.cfg.params.rotor_speed_max));
+  if (!set_tracking_reference(*solver, *s.reference, s.trim.x, s.trim.u, 0.0, s.cfg.dt))
+    throw RunError("ilqr: the reference is not finite over the horizon");
   solver->set_controls(s.trim.u);  // start from the trim (hover) controls
   solver->set_progress_callback(&print_progress);
   std::fprintf(stderr, "ilqr: optimising %d knots (dt = %g s, %s discretisation)\n", s.steps,
@@ -435,27 +297,13 @@ nlohmann::json run_ilqr(const Setup& s, Output& out) {
   const IlqrSolveStats& ss = solver->stats();
   std::fprintf(stderr, "ilqr: %s after %d iterations, cost %.9e, %.2f s\n", to_string(st),
                ss.iterations, ss.final_cost, ss.solve_time_s);
-  if (st == IlqrStatus::kNonFinite || st == IlqrStatus::kNotReserved ||
-      st == IlqrStatus::kNotSolved)
-    throw RunError(std::string("ilqr: solve failed: ") + to_string(st));
   const double peak_mb = peak_rss_mb();
-  const Ilqr<SlungLoadDiscrete>& sol = *solver;
-  const RunLog log = fly("ilqr", s, [&](int k, const VectorX& x, const VectorX&, VectorU& u) {
-    u = sol.control(k);
-    u.noalias() += sol.gain(k) * (x - sol.state(k));
-    bool sat = false;
-    for (int i = 0; i < kNu; ++i) {
-      if (u(i) < lo(i)) {
-        u(i) = lo(i);
-        sat = true;
-      } else if (u(i) > hi(i)) {
-        u(i) = hi(i);
-        sat = true;
-      }
-    }
-    return sat;
-  });
-  nlohmann::json j = summarize("ilqr", s, log);
+  PlanController<SlungLoadIlqr> plan(s.trim.u);
+  if (!plan.arm(*solver, 0.0, s.cfg.dt, true))
+    throw RunError(std::string("ilqr: the solve ended with '") + to_string(st) +
+                   "', not converged: no plan to fly");
+  const Flight f = fly("ilqr", s, plan);
+  nlohmann::json j = summarize("ilqr", s, f);
   j["iterations"] = ss.iterations;
   j["solve_time_s"] = ss.solve_time_s;
   j["initial_cost"] = ss.initial_cost;
@@ -463,30 +311,142 @@ nlohmann::json run_ilqr(const Setup& s, Output& out) {
   j["status"] = to_string(st);
   j["convergence"] = to_string(ss.convergence);
   j["peak_memory_mb"] = peak_mb;
-  j["solver_memory_mb"] = static_cast<double>(sol.memory_bytes()) / (1024.0 * 1024.0);
+  j["solver_memory_mb"] = static_cast<double>(solver->memory_bytes()) / (1024.0 * 1024.0);
   j["discretisation"] = to_string(method);
   nlohmann::json iters = nlohmann::json::array();
-  for (int i = 0; i < sol.num_iteration_stats(); ++i) {
-    const IlqrIterationStats& it = sol.iteration(i);
+  for (int i = 0; i < solver->num_iteration_stats(); ++i) {
+    const IlqrIterationStats& it = solver->iteration(i);
     iters.push_back({{"iteration", it.iteration}, {"cost", it.cost}, {"alpha", it.alpha},
                      {"mu", it.mu}, {"feedforward_norm", it.feedforward_norm},
                      {"accepted", it.accepted}, {"time_s", it.time_s}});
   }
   j["iteration_log"] = iters;
-  write_run(out, "ilqr", log, j);
+  write_run(out, "ilqr", f, j);
   return j;
+}
+
+
+// ---- MPC ------------------------------------------------------------------------------------
+using SlungLoadMpc = Mpc<SlungLoadDiscrete>;
+
+/// The MPC as flown by the app: records the compute time of every call that replanned (the
+/// buffer is reserved before the flight; nothing allocates in the loop).
+struct TimedMpc {
+  SlungLoadMpc* mpc;
+  std::vector<double> replan_us;
+  ControlStatus control(double t, const VectorX& x, const VectorX& r, VectorU& u) noexcept {
+    const long before = mpc->stats().replans;
+    const ControlStatus s = mpc->control(t, x, r, u);
+    if (mpc->stats().replans != before && replan_us.size() < replan_us.capacity())
+      replan_us.push_back(1e6 * mpc->stats().replan_time_last_s);
+    return s;
+  }
+};
+
+double quantile(std::vector<double> v, double q) {
+  if (v.empty()) return 0.0;
+  std::size_t i = static_cast<std::size_t>(q * static_cast<double>(v.size()));
+  if (i >= v.size()) i = v.size() - 1;
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(i), v.end());
+  return v[i];
+}
+
+nlohmann::json run_mpc(const Setup& s, io::OutputStage& out) {
+  const io::MpcSettings& ms = s.cfg.mpc;
+  const DiscreteMethod method = ms.discretisation == "rk4" ? DiscreteMethod::kRk4
+                                                           : DiscreteMethod::kSemiImplicitEuler;
+  const SlungLoadDiscrete knot_model(s.cfg.params, ms.knot_dt, method);
+  // fallback LQR at the control period, terminal weight P_inf of the DARE at the knot period
+  auto dare = std::make_unique<SlungLoadDareSolver>();
+  auto lqr = std::make_unique<SlungLoadLqr>();
+  design(s, *lqr, *dare);
+  auto knot_lqr = std::make_unique<SlungLoadLqr>();
+  if (design_lqr(*knot_lqr, knot_model, s.trim.x, s.trim.u, state_weight_matrix(s.cfg.weights),
+                 input_weight_matrix(s.cfg.weights), *dare) != DareStatus::kOk)
+    throw RunError("mpc: DARE at the knot period failed");
+  const MatrixXX Qf = 0.5 * (knot_lqr->dare().P + knot_lqr->dare().P.transpose());
+  MpcOptions mo;
+  mo.horizon = ms.horizon;
+  mo.replan_period = ms.replan_period;
+  mo.control_dt = s.cfg.dt;
+  mo.iterations = ms.iterations;
+  mo.deadline = ms.replan_period;
+  auto mpc = std::make_unique<SlungLoadMpc>(knot_model, mo);
+  if (!mpc->valid()) throw RunError("mpc: invalid options");
+  if (!mpc->set_weights(state_weight_matrix(s.cfg.weights), input_weight_matrix(s.cfg.weights), Qf))
+    throw RunError("mpc: invalid weights");
+  mpc->set_input_bounds(VectorU::Constant(s.cfg.params.rotor_speed_min),
+                        VectorU::Constant(s.cfg.params.rotor_speed_max));
+  mpc->set_reference(*s.reference, s.trim.x, s.trim.u);
+  mpc->set_fallback(lqr.get());
+  std::fprintf(stderr, "mpc: %d knots of %g s (%g s ahead, %s), replanning every %g s with %d "
+               "iteration(s), workspace %.1f kB\n", ms.horizon, ms.knot_dt,
+               ms.horizon * ms.knot_dt, to_string(method), ms.replan_period, ms.iterations,
+               static_cast<double>(mpc->workspace_bytes()) / 1024.0);
+  TimedMpc c{mpc.get(), {}};
+  c.replan_us.reserve(static_cast<std::size_t>(s.steps) + 1);
+  const Flight f = fly("mpc", s, c);
+  const MpcStats& st = mpc->stats();
+  nlohmann::json j = summarize("mpc", s, f);
+  j["replan_time_us_median"] = quantile(c.replan_us, 0.5);
+  j["replan_time_us_p99"] = quantile(c.replan_us, 0.99);
+  j["replan_time_us_max"] = c.replan_us.empty() ? 0.0 : *std::max_element(c.replan_us.begin(), c.replan_us.end());
+  j["replans"] = st.replans;
+  j["failed_replans"] = st.failed_replans;
+  j["iterations_per_replan"] =
+      st.replans > 0 ? static_cast<double>(st.iterations_total) / static_cast<double>(st.replans) : 0.0;
+  j["fallbacks"] = st.fallback_steps;
+  j["deadline_misses"] = st.deadline_misses;
+  j["horizon_knots"] = ms.horizon;
+  j["knot_dt_s"] = ms.knot_dt;
+  j["replan_period_s"] = ms.replan_period;
+  j["discretisation"] = to_string(method);
+  j["workspace_bytes"] = mpc->workspace_bytes();
+  write_run(out, "mpc", f, j);
+  return j;
+}
+
+/// Parses and checks everything; throws io::ConfigError / trim::TrimError / io::CsvError.
+Setup make_setup(const std::string& config_path, double duration, double dt,
+                 const std::string& reference, const std::string& offset_spec,
+                 const std::string& state_spec) {
+  Setup s;
+  if (!config_path.empty()) s.cfg = io::load_config(config_path);
+  if (duration > 0.0) s.cfg.duration = duration;
+  if (dt > 0.0) s.cfg.dt = dt;
+  if (!reference.empty()) io::select_reference(s.cfg, reference);
+  io::validate(s.cfg);
+  s.steps = static_cast<int>(std::lround(s.cfg.duration / s.cfg.dt));
+  const VectorX offset = parse_offset(offset_spec);
+  VectorX x_given;
+  if (!state_spec.empty()) x_given = parse_state(state_spec);
+  s.trim = solve_trim_for(s.cfg);
+  s.reference = io::make_reference(s.cfg, config_path);
+  io::check_reference_start(*s.reference, s.cfg);
+  s.x0 = state_spec.empty() ? VectorX(s.trim.x + offset) : x_given;
+  const StateCheck sc = check_state(s.x0);
+  if (!sc.ok())
+    throw io::ConfigError(std::string("initial state: ") + to_string(sc.status) + " at index " +
+                          std::to_string(sc.index));
+  return s;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"spiral_sim: two quadrotors carrying a slung load track the paper's spiral "
-               "(LQR, iLQR, both, or open loop) on the CVODE plant"};
+  CLI::App app{"spiral_sim: two quadrotors carrying a slung load track a payload reference "
+               "(the paper's spiral by default) with the LQR, the iLQR, both, or open loop, on "
+               "the CVODE plant"};
   std::string controller = "both", out_dir = "results", config_path, offset_spec, state_spec;
+  std::string reference;
   double duration = -1.0, dt = -1.0;
-  app.add_option("--controller", controller, "lqr, ilqr, both or open-loop")
-      ->check(CLI::IsMember({"lqr", "ilqr", "both", "open-loop"}))
+  app.add_option("--controller", controller,
+                 "lqr, ilqr, mpc, both (lqr and ilqr), all (lqr, ilqr and mpc) or open-loop")
+      ->check(CLI::IsMember({"lqr", "ilqr", "mpc", "both", "all", "open-loop"}))
       ->capture_default_str();
+  app.add_option("--reference", reference,
+                 "spiral, hover, figure8 or a CSV file of t,x,y,z rows (overrides the config's "
+                 "reference.kind; default: spiral)");
   app.add_option("--out", out_dir, "output directory (created if missing)")->capture_default_str();
   app.add_option("--config", config_path, "TOML configuration (see configs/spiral.toml)")
       ->check(CLI::ExistingFile);
@@ -508,55 +468,54 @@ int main(int argc, char** argv) {
 
   Setup s;
   try {
-    if (!config_path.empty()) s.cfg = io::load_config(config_path);
-    if (duration > 0.0) s.cfg.duration = duration;
-    if (dt > 0.0) s.cfg.dt = dt;
-    io::validate(s.cfg);
-    s.steps = static_cast<int>(std::lround(s.cfg.duration / s.cfg.dt));
-    const VectorX offset = parse_offset(offset_spec);
-    VectorX x_given;
-    if (!state_spec.empty()) x_given = parse_state(state_spec);
-    s.trim = solve_trim_for(s.cfg);
-    s.x0 = state_spec.empty() ? VectorX(s.trim.x + offset) : x_given;
-    const StateCheck sc = check_state(s.x0);
-    if (!sc.ok())
-      throw io::ConfigError(std::string("initial state: ") + to_string(sc.status) + " at index " +
-                            std::to_string(sc.index));
+    s = make_setup(config_path, duration, dt, reference, offset_spec, state_spec);
   } catch (const io::ConfigError& e) {
     std::cerr << "spiral_sim: " << e.what() << "\n";
     return 2;
-  } catch (const std::invalid_argument& e) {
-    std::cerr << "spiral_sim: invalid value: " << e.what() << "\n";
+  } catch (const io::CsvError& e) {
+    std::cerr << "spiral_sim: reference file: " << e.what() << "\n";
     return 2;
   } catch (const trim::TrimError& e) {
     std::cerr << "spiral_sim: no trim for the configured equilibrium: " << e.what() << "\n";
     return 2;
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "spiral_sim: invalid value: " << e.what() << "\n";
+    return 2;
+  } catch (const std::exception& e) {  // Ipopt's std::logic_error, bad_alloc, ...
+    std::cerr << "spiral_sim: set-up failed: " << e.what() << "\n";
+    return 1;
+  } catch (...) {
+    std::cerr << "spiral_sim: set-up failed (unknown exception)\n";
+    return 1;
   }
 
   std::fprintf(stderr,
                "trim: theta1 = %.6f rad, theta2 = %.6f rad, rotors %.3f..%.3f rad/s, tensions "
-               "%.4f / %.4f N, residual %.2e\n",
+               "%.4f / %.4f N, residual %.2e; reference: %s\n",
                s.trim.x(x_pos(qi::kTheta1)), s.trim.x(x_pos(qi::kTheta2)), s.trim.u.minCoeff(),
-               s.trim.u.maxCoeff(), s.trim.tensions(0), s.trim.tensions(1), s.trim.residual);
+               s.trim.u.maxCoeff(), s.trim.tensions(0), s.trim.tensions(1), s.trim.residual,
+               s.reference->name());
   try {
-    fs::create_directories(out_dir);
-    Output out(out_dir);
+    io::OutputStage out(out_dir);
     std::vector<nlohmann::json> sums;
     if (controller == "open-loop") sums.push_back(run_open_loop(s, out));
-    if (controller == "lqr" || controller == "both") sums.push_back(run_lqr(s, out));
-    if (controller == "ilqr" || controller == "both") sums.push_back(run_ilqr(s, out));
-    if (controller == "both") {
-      std::ofstream os = out.open("comparison.json");
+    const bool all = controller == "all";
+    if (controller == "lqr" || controller == "both" || all) sums.push_back(run_lqr(s, out));
+    if (controller == "ilqr" || controller == "both" || all) sums.push_back(run_ilqr(s, out));
+    if (controller == "mpc" || all) sums.push_back(run_mpc(s, out));
+    if (controller == "both" || all) {
       nlohmann::json c;
-      c["lqr"] = sums[0];
-      c["ilqr"] = sums[1];
-      os << c.dump(2) << "\n";
+      for (const auto& j : sums) c[j["controller"].get<std::string>()] = j;
+      out.write("comparison.json", c.dump(2) + "\n");
     }
     out.commit();
     print_table(sums);
     std::fprintf(stderr, "wrote results to %s\n", out_dir.c_str());
   } catch (const std::exception& e) {
-    std::cerr << "spiral_sim: " << e.what() << "\n";
+    std::cerr << "spiral_sim: " << e.what() << " (no output written)\n";
+    return 1;
+  } catch (...) {
+    std::cerr << "spiral_sim: unknown failure (no output written)\n";
     return 1;
   }
   return 0;

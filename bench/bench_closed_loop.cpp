@@ -1,12 +1,14 @@
 // The whole 40 s closed-loop LQR spiral on the CVODE plant (the experiment of spiral_sim
-// without I/O): trim (Ipopt) and DARE at set-up, then 40,000 control steps of
-// u = sat(u_trim - K (x - x_ref(t))) each followed by a 1 ms zero-order-hold CVODE advance.
+// without I/O), through the library's runner (closed_loop.hpp) with its metrics observer:
+// trim (Ipopt) and DARE at set-up, then 40,000 control steps of
+// u = sat(u_trim + K (x - x_ref(t))) each followed by a 1 ms zero-order-hold CVODE advance.
 // Target (issue 3): <= 1 s of wall time on one core, Release.
 #include <benchmark/benchmark.h>
 
 #include <memory>
 #include <stdexcept>
 
+#include "slungload/closed_loop.hpp"
 #include "slungload/lqr.hpp"
 #include "slungload/reference.hpp"
 #include "slungload/sim/cvode_plant.hpp"
@@ -23,40 +25,28 @@ struct Fixture {
     tr = trim::solve_trim(p);
     const SlungLoadDiscrete model(p, 1e-3);
     auto solver = std::make_unique<SlungLoadDareSolver>();
-    const TrackingWeights w;
-    if (lqr.design(model, tr.x, tr.u, state_weight_matrix(w), input_weight_matrix(w), *solver) !=
-        DareStatus::kOk)
+    if (design_lqr(lqr, model, tr.x, tr.u, TrackingWeights{}, *solver) != DareStatus::kOk)
       throw std::runtime_error("DARE failed");
-    lqr.set_input_bounds(VectorU::Constant(p.rotor_speed_min),
-                         VectorU::Constant(p.rotor_speed_max));
   }
 };
 
 void BM_LqrSpiralClosedLoop(benchmark::State& state) {
   static const Fixture f;
-  const double dt = 1e-3;
-  const int steps = static_cast<int>(state.range(0));
-  const SpiralSpec spiral;
-  double err = 0.0;
+  ClosedLoopOptions o;
+  o.dt = 1e-3;
+  o.duration = static_cast<double>(state.range(0)) * o.dt;
+  const SpiralReference spiral;
+  double rms = 0.0;
   for (auto _ : state) {
     sim::CvodePlant plant(f.p);
-    if (!plant.reset(0.0, f.tr.x).ok()) state.SkipWithError("reset failed");
-    VectorX x_ref;
-    VectorU u;
-    for (int k = 0; k < steps; ++k) {
-      spiral_reference(spiral, f.tr.x, k * dt, x_ref);
-      f.lqr.control(plant.state(), x_ref, u);
-      if (!plant.advance(u, dt).ok()) {
-        state.SkipWithError("plant failed");
-        break;
-      }
-    }
-    spiral_reference(spiral, f.tr.x, steps * dt, x_ref);
-    err = (plant.state() - x_ref).head<6>().norm();
-    benchmark::DoNotOptimize(err);
+    MetricsObserver metrics;
+    const auto res = run_closed_loop(plant, f.lqr, spiral, f.tr.x, f.tr.x, f.tr.u, o, {&metrics});
+    if (!res.ok()) state.SkipWithError(to_string(res.status));
+    rms = metrics.metrics().rms_error_m;
+    benchmark::DoNotOptimize(rms);
   }
-  state.counters["simulated_s"] = steps * dt;
-  state.counters["final_state_err"] = err;
+  state.counters["simulated_s"] = o.duration;
+  state.counters["rms_error_m"] = rms;
 }
 BENCHMARK(BM_LqrSpiralClosedLoop)->Arg(40000)->Unit(benchmark::kMillisecond)->Iterations(3);
 

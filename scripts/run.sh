@@ -1,29 +1,38 @@
 #!/usr/bin/env bash
 # Builds spiral_sim, runs the paper's spiral experiment (LQR and iLQR on the CVODE plant) and
-# draws the figures. Extra arguments go to spiral_sim, e.g. --controller lqr --duration 10.
-# Usage: bash scripts/run.sh [spiral_sim options]      (results in results/ unless --out)
+# draws the figures. Extra arguments go to spiral_sim, e.g. --controller lqr --duration 10
+# or --reference figure8.
+# Usage: bash scripts/run.sh [--update-docs] [spiral_sim options]
+#   results go to results/ (or --out DIR); the tracked docs/figures/ are left alone unless
+#   --update-docs is given (then the default experiment's figures and comparison.json are
+#   copied there for the README).
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+update_docs=0
+args=()
+for a in "$@"; do
+  if [ "$a" = "--update-docs" ]; then update_docs=1; else args+=("$a"); fi
+done
 bash "$here/scripts/setup.sh" --plots
 build="${BUILD_DIR:-$here/build/release}"
 cmake -S "$here" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release -DSLUNGLOAD_BUILD_TESTS=OFF >/dev/null
 cmake --build "$build" -j "$(nproc)" --target spiral_sim
 out="$here/results"
-args=("$@")
-for ((i = 0; i < ${#args[@]}; i++)); do
-  [ "${args[$i]}" = "--out" ] && out="${args[$((i + 1))]}"
-done
-has_controller=0
-for a in "$@"; do [ "$a" = "--controller" ] && has_controller=1; done
-[ $has_controller -eq 1 ] || args=(--controller both "${args[@]}")
 has_out=0
-for a in "$@"; do [ "$a" = "--out" ] && has_out=1; done
+has_controller=0
+for ((i = 0; i < ${#args[@]}; i++)); do
+  case "${args[$i]}" in
+    --out) out="${args[$((i + 1))]}"; has_out=1 ;;
+    --controller) has_controller=1 ;;
+  esac
+done
+[ $has_controller -eq 1 ] || args=(--controller both "${args[@]}")
 [ $has_out -eq 1 ] || args+=(--out "$out")
 "$build/apps/spiral_sim" "${args[@]}"
 "$here/.venv/bin/python" "$here/scripts/plot_results.py" "$out"
-# The README shows the figures of the default experiment from docs/figures/.
-if [ "$out" = "$here/results" ] && [ $# -eq 0 ]; then
+if [ $update_docs -eq 1 ]; then
   mkdir -p "$here/docs/figures"
   cp "$out"/figures/*.png "$here/docs/figures/"
-  cp "$out/comparison.json" "$here/docs/figures/comparison.json"
+  [ -f "$out/comparison.json" ] && cp "$out/comparison.json" "$here/docs/figures/comparison.json"
+  echo "run.sh: copied the figures and comparison.json to docs/figures/" >&2
 fi

@@ -1,1 +1,15 @@
-# closed_loop suites
+# closed-loop layer: runner, metrics, plan controller, discrete plant
+slungload_add_gtest(test_closed_loop SOURCES ${CMAKE_CURRENT_LIST_DIR}/test_closed_loop.cpp)
+
+# spiral_sim end to end (every reference, output layout, exit codes, no output on failure).
+find_program(SLUNGLOAD_SH sh)
+if(TARGET spiral_sim AND SLUNGLOAD_SH)
+  add_test(NAME spiral_sim_cli
+    COMMAND ${SLUNGLOAD_SH} ${CMAKE_CURRENT_LIST_DIR}/test_spiral_sim.sh
+            $<TARGET_FILE:spiral_sim> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/spiral_sim_cli)
+  set_tests_properties(spiral_sim_cli PROPERTIES TIMEOUT 300 LABELS apps)
+endif()
+
+# the receding-horizon MPC
+slungload_add_gtest(test_mpc SOURCES ${CMAKE_CURRENT_LIST_DIR}/test_mpc.cpp)
+target_compile_definitions(test_mpc PRIVATE EIGEN_RUNTIME_NO_MALLOC)

@@ -18,3 +18,4 @@
 #include "slungload/closed_loop.hpp"
 #include "slungload/tracking.hpp"
 #include "slungload/hover.hpp"
+#include "slungload/discrete_plant.hpp"

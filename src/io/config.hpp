@@ -39,7 +39,22 @@ struct IlqrSettings {
   std::string discretisation = "semi_implicit_euler";  ///< or "rk4"
 };
 
+struct MpcSettings {
+  int horizon = 100;            ///< knots
+  double knot_dt = 0.01;        ///< [s], the MPC model's period
+  double replan_period = 0.01;  ///< [s], a whole number of dt
+  int iterations = 1;           ///< iLQR iterations per replan
+  std::string discretisation = "semi_implicit_euler";  ///< or "rk4"
+};
+
+struct ReferenceSettings {
+  std::string kind = "spiral";
+  std::string file;
+};
+
 struct ExperimentConfig {
+  ReferenceSettings reference;
+  MpcSettings mpc;
   Params params;
   TrackingWeights weights;
   SpiralSpec spiral;

@@ -28,7 +28,6 @@ namespace {
 using detail::kNz;
 using detail::VectorZ;
 
-constexpr double kDeg = kPi / 180.0;
 /// Rope-angle and attitude distance from +-90 deg (the model's coordinate singularities).
 constexpr double kSingularMargin = kDefaultSingularMarginRad;
 /// Ropes closer to parallel than this (sine of the angle between them) are rejected: the
@@ -62,8 +61,8 @@ void check_request(const TrimRequest& r) {
     if (!std::isfinite(r.beta[uk])) invalid("TrimRequest.beta" + idx + " must be finite");
     if (!std::isfinite(r.yaw[uk])) invalid("TrimRequest.yaw" + idx + " must be finite");
     if (std::abs(std::cos(r.beta[uk])) < std::sin(kSingularMargin))
-      invalid("TrimRequest.beta" + idx + " = " + fmt(r.beta[uk] / kDeg) +
-              " deg is within " + fmt(kSingularMargin / kDeg) +
+      invalid("TrimRequest.beta" + idx + " = " + fmt(r.beta[uk] * kRadToDeg) +
+              " deg is within " + fmt(kSingularMargin * kRadToDeg) +
               " deg of +-90 deg (rope-angle coordinate singularity)");
   }
   if (!(std::isfinite(r.tolerance) && r.tolerance >= kMinTolerance))
@@ -95,7 +94,7 @@ RopeStatics rope_statics(const Params& p, const TrimRequest& r) {
   const double sine = n.norm();
   if (sine < kMinRopeSine)
     invalid("TrimRequest.alpha/beta: the two ropes are parallel (angle " +
-            fmt(std::asin(std::min(1.0, sine)) / kDeg) +
+            fmt(std::asin(std::min(1.0, sine)) * kRadToDeg) +
             " deg between them); the payload has no determined rest state");
   s.normal = n / sine;
   const Vector3 e3 = Vector3::UnitZ();
@@ -104,7 +103,7 @@ RopeStatics rope_statics(const Params& p, const TrimRequest& r) {
   const double out_of_plane = p.gravity * std::abs(s.normal.dot(e3));
   if (out_of_plane > r.tolerance)
     invalid("TrimRequest.alpha/beta: gravity is not in the plane of the two ropes (it makes " +
-            fmt(std::asin(std::min(1.0, std::abs(s.normal.dot(e3)))) / kDeg) +
+            fmt(std::asin(std::min(1.0, std::abs(s.normal.dot(e3)))) * kRadToDeg) +
             " deg with it; out-of-plane payload acceleration " + fmt(out_of_plane) +
             " m/s^2 > tolerance " + fmt(r.tolerance) +
             "), so the payload cannot hang at rest");
@@ -224,7 +223,7 @@ TrimResult solve_trim(const Params& p, const TrimRequest& r) {
         out.status == detail::kIpoptInfeasibleProblemDetected
             ? "no rest state within the bounds (rotor speeds in [" + fmt(p.rotor_speed_min) +
                   ", " + fmt(p.rotor_speed_max) + "] rad/s, roll and pitch within +-" +
-                  fmt(att_max / kDeg) + " deg): Ipopt converged to a point of local infeasibility"
+                  fmt(att_max * kRadToDeg) + " deg): Ipopt converged to a point of local infeasibility"
             : "Ipopt did not converge";
     throw TrimError(describe_failure(out, residual, r.tolerance, why), out.status,
                     out.status_name, residual, out.iterations);

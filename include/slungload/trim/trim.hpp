@@ -20,12 +20,11 @@
 
 #include <Eigen/Core>
 
+#include "slungload/constants.hpp"
 #include "slungload/params.hpp"
 #include "slungload/state.hpp"
 
 namespace slungload::trim {
-
-inline constexpr double kPi = 3.14159265358979323846;
 
 /// What to trim. Angles in radians (coordinates of q, see state.hpp), position in metres.
 struct TrimRequest {

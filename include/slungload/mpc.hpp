@@ -1,0 +1,291 @@
+#pragma once
+// Receding-horizon nonlinear MPC on the iLQR (real-time iteration), a controller of the one
+// interface (controller.hpp).
+//
+// Plan: H knots of period h = model.dt() starting at t_p: (x*_i, u*_i, K_i), i = 0 .. H-1,
+// x*_H. Every `replan_period` seconds (a whole number of control periods) at a measurement
+// (t, x):
+//   1. warm start by shifting the previous plan by s = round((t - t_p) / h) knots:
+//        u_i <- u*_{i+s} (i + s < H), else u*_{H-1}       (the trim input before any plan)
+//   2. references xref_i = reference_state(reference(t - t_start + i h), x_trim), i = 0 .. H
+//   3. `iterations` iLQR iterations from x (ilqr.hpp solve with max_iterations = iterations,
+//      refresh_gains = false: one backward pass per iteration, the gains of the last backward
+//      pass, as a real-time iteration does)
+//   4. accepted when the solve ends converged or at its iteration limit with a finite cost
+//      below max_cost; the plan becomes (x*, u*, K) with t_p = t
+// Between replans (and right after one) the command is the plan's time-varying feedback at
+// the control rate, with x* interpolated linearly inside the knot:
+//   i = floor((t - t_p) / h),  x*(t) = x*_i + (t - t_p - i h)/h (x*_{i+1} - x*_i)
+//   u = clamp(u*_i + K_i (x - x*(t)))                      (the sign convention of controller.hpp)
+// Failures and fallbacks (status kFallback, counted in stats()):
+//   - a replan fails (backward pass failed at maximal regularisation, non-finite values, no
+//     descent, cost past max_cost): keep flying the last accepted plan while it covers t, then
+//     the fallback LQR (set_fallback) about the trim; the next successful replan recovers;
+//   - a non-finite measurement: no replan; the plan's open-loop u*_i (or the LQR's trim hold).
+// Work per call: a replan call costs `iterations` x (H linearisations + H Riccati steps + H
+// to (1 + max_line_search) H model steps) plus one rollout of H steps; other calls cost one
+// m x n gain product. Nothing allocates after construction.
+#include <chrono>
+#include <cmath>
+#include <cstddef>
+#include <limits>
+#include <memory>
+#include <vector>
+
+#include "slungload/controller.hpp"
+#include "slungload/ilqr.hpp"
+#include "slungload/lqr.hpp"
+#include "slungload/reference.hpp"
+#include "slungload/tracking.hpp"
+
+namespace slungload {
+
+struct MpcOptions {
+  int horizon = 100;            ///< H knots (of the model's period)
+  double replan_period = 0.01;  ///< [s], > 0
+  double control_dt = 1e-3;     ///< the caller's control period [s] (replans on its grid)
+  int iterations = 1;           ///< iLQR iterations per replan (1: real-time iteration)
+  double max_cost = 1e12;       ///< a replan with a larger cost counts as failed
+  double deadline = 0.01;       ///< [s]: a replan taking longer counts as a deadline miss
+};
+
+struct MpcStats {
+  long calls = 0;
+  long replans = 0;            ///< attempted
+  long failed_replans = 0;
+  long fallback_steps = 0;     ///< calls that returned kFallback
+  long deadline_misses = 0;
+  int iterations_last = 0;     ///< iLQR iterations of the last replan
+  long iterations_total = 0;
+  double replan_time_last_s = 0.0;
+  double replan_time_max_s = 0.0;
+  IlqrStatus last_solve = IlqrStatus::kNotSolved;
+};
+
+template <class Model, class Clock = std::chrono::steady_clock>
+class Mpc {
+ public:
+  using Solver = Ilqr<Model>;
+  using StateVec = typename Solver::StateVec;
+  using InputVec = typename Solver::InputVec;
+  using StateMat = typename Solver::StateMat;
+  using InputWeight = typename Solver::InputWeight;
+  using GainMat = typename Solver::GainMat;
+  using FallbackLqr = Lqr<Model::kStates, Model::kInputs, double>;
+
+  /// All storage is allocated here (the solver's per-knot arrays and the plan buffer).
+  Mpc(const Model& model, const MpcOptions& options, const IlqrOptions& ilqr = IlqrOptions{})
+      : options_(options), solver_(model, options.horizon > 0 ? options.horizon : 1) {
+    IlqrOptions o = ilqr;
+    o.max_iterations = options.iterations;
+    o.refresh_gains = false;
+    o.unconstrained_warmup = 0;
+    valid_ = solver_.set_options(o) && options.horizon >= 1 && options.iterations >= 1 &&
+             options.replan_period > 0.0 && options.control_dt > 0.0 &&
+             std::isfinite(options.max_cost) && model.dt() > 0.0;
+    const int H = solver_.horizon();
+    px_.assign(static_cast<std::size_t>(H + 1), StateVec::Zero());
+    pu_.assign(static_cast<std::size_t>(H), InputVec::Zero());
+    pK_.assign(static_cast<std::size_t>(H), GainMat::Zero());
+    h_ = model.dt();
+    replan_every_ = static_cast<long>(std::lround(options.replan_period / options.control_dt));
+    if (replan_every_ < 1) replan_every_ = 1;
+    u_trim_.setZero();
+    x_trim_.setZero();
+  }
+
+  bool valid() const noexcept { return valid_; }
+
+  // ---- set-up ---------------------------------------------------------------------------------
+  bool set_weights(const StateMat& Q, const InputWeight& R, const StateMat& Qf) {
+    return solver_.set_weights(Q, R, Qf);
+  }
+  bool set_input_bounds(const InputVec& lo, const InputVec& hi) {
+    return solver_.set_input_bounds(lo, hi);
+  }
+  /// The payload reference (must outlive the MPC), sampled from t_start, and the trim the
+  /// reference states are built from (u_trim: input reference and initial warm start).
+  void set_reference(const PayloadReference& reference, const StateVec& x_trim,
+                     const InputVec& u_trim, double t_start = 0.0) {
+    reference_ = &reference;
+    x_trim_ = x_trim;
+    u_trim_ = u_trim;
+    t_start_ = t_start;
+    reset();
+  }
+  /// The LQR flown when no plan covers t (must outlive the MPC); optional.
+  void set_fallback(const FallbackLqr* lqr) { fallback_ = lqr; }
+  /// Forgets the plan and the statistics (the next call replans from the trim input).
+  void reset() {
+    have_plan_ = false;
+    calls_since_replan_ = 0;
+    stats_ = MpcStats{};
+    solver_.set_controls(u_trim_);
+  }
+
+  // ---- the controller interface -------------------------------------------------------------
+  ControlStatus control(double t, const StateVec& x, const StateVec& /*x_ref*/,
+                        InputVec& u) noexcept {
+    ++stats_.calls;
+    if (!valid_ || reference_ == nullptr) {
+      u = u_trim_;
+      clamp_to_bounds(u, solver_.input_lower_bound(), solver_.input_upper_bound());
+      return ControlStatus::kFailed;
+    }
+    const bool finite = x.allFinite() && std::isfinite(t);
+    const bool due = stats_.replans == 0 || calls_since_replan_ >= replan_every_;
+    if (finite && due) replan(t, x);
+    ++calls_since_replan_;
+    if (!finite) return fallback_nonfinite(t, u);
+    if (have_plan_ && knot_of(t) < solver_.horizon()) {
+      const ControlStatus s = plan_law(t, x, u);
+      if (!plan_fresh_ && s != ControlStatus::kFallback) return count(ControlStatus::kFallback);
+      return s == ControlStatus::kFallback ? count(s) : s;
+    }
+    return count(lqr_or_trim(t, x, u));
+  }
+
+  // ---- results --------------------------------------------------------------------------------
+  const MpcStats& stats() const noexcept { return stats_; }
+  const MpcOptions& options() const noexcept { return options_; }
+  bool has_plan() const noexcept { return have_plan_; }
+  /// True while the plan in force is the last replan's (false after a failed replan).
+  bool plan_fresh() const noexcept { return have_plan_ && plan_fresh_; }
+  double plan_start() const noexcept { return t_plan_; }
+  const StateVec& plan_state(int i) const { return px_[static_cast<std::size_t>(i)]; }
+  const InputVec& plan_control(int i) const { return pu_[static_cast<std::size_t>(i)]; }
+  const Solver& solver() const noexcept { return solver_; }
+  Solver& solver() noexcept { return solver_; }
+  /// Bytes of the MPC's storage: the object, the solver's per-knot arrays and the plan buffer.
+  std::size_t workspace_bytes() const {
+    return sizeof(*this) + solver_.memory_bytes() +
+           (px_.capacity()) * sizeof(StateVec) + pu_.capacity() * sizeof(InputVec) +
+           pK_.capacity() * sizeof(GainMat);
+  }
+
+ private:
+  ControlStatus count(ControlStatus s) noexcept {
+    if (s == ControlStatus::kFallback) ++stats_.fallback_steps;
+    return s;
+  }
+
+  int knot_of(double t) const noexcept {
+    const double s = (t - t_plan_) / h_ + 1e-6;
+    if (!(s >= 0.0)) return 0;
+    if (s >= static_cast<double>(solver_.horizon())) return solver_.horizon();
+    return static_cast<int>(s);
+  }
+
+  void replan(double t, const StateVec& x) noexcept {
+    const typename Clock::time_point c0 = Clock::now();
+    ++stats_.replans;
+    calls_since_replan_ = 0;
+    const int H = solver_.horizon();
+    // 1. warm start by shifting the previous plan (solver_ holds u* of the last solve when it
+    //    was accepted; px_/pu_ hold the plan in force either way)
+    if (have_plan_) {
+      const long sh = std::lround((t - t_plan_) / h_);
+      for (int i = 0; i < H; ++i) {
+        const long j = static_cast<long>(i) + (sh > 0 ? sh : 0);
+        solver_.set_control(i, pu_[static_cast<std::size_t>(j < H ? j : H - 1)]);
+      }
+    } else {
+      solver_.set_controls(u_trim_);
+    }
+    // 2. references over the horizon
+    const bool ref_ok =
+        set_tracking_reference(solver_, *reference_, x_trim_, u_trim_, t - t_start_, h_);
+    // 3. iterations
+    const IlqrStatus st = ref_ok ? solver_.solve(x) : IlqrStatus::kNonFinite;
+    stats_.last_solve = st;
+    stats_.iterations_last = solver_.stats().iterations;
+    stats_.iterations_total += solver_.stats().iterations;
+    const double J = solver_.cost();
+    const bool ok = (st == IlqrStatus::kConverged || st == IlqrStatus::kIterationLimit) &&
+                    std::isfinite(J) && J <= options_.max_cost;
+    if (ok) {
+      for (int i = 0; i < H; ++i) {
+        const std::size_t k = static_cast<std::size_t>(i);
+        px_[k] = solver_.state(i);
+        pu_[k] = solver_.control(i);
+        pK_[k] = solver_.gain(i);
+      }
+      px_[static_cast<std::size_t>(H)] = solver_.state(H);
+      t_plan_ = t;
+      have_plan_ = true;
+      plan_fresh_ = true;
+    } else {
+      ++stats_.failed_replans;
+      plan_fresh_ = false;
+    }
+    const double dt = std::chrono::duration<double>(Clock::now() - c0).count();
+    stats_.replan_time_last_s = dt;
+    if (dt > stats_.replan_time_max_s) stats_.replan_time_max_s = dt;
+    if (dt > options_.deadline) ++stats_.deadline_misses;
+  }
+
+  ControlStatus plan_law(double t, const StateVec& x, InputVec& u) const noexcept {
+    const int i = knot_of(t);
+    const std::size_t k = static_cast<std::size_t>(i);
+    double frac = (t - t_plan_) / h_ - static_cast<double>(i);
+    frac = frac < 0.0 ? 0.0 : (frac > 1.0 ? 1.0 : frac);
+    u = pu_[k];
+    u.noalias() += pK_[k] * (x - px_[k] - frac * (px_[k + 1] - px_[k]));
+    if (!u.allFinite()) {
+      u = pu_[k];
+      clamp_to_bounds(u, solver_.input_lower_bound(), solver_.input_upper_bound());
+      return ControlStatus::kFallback;
+    }
+    return clamp_to_bounds(u, solver_.input_lower_bound(), solver_.input_upper_bound())
+               ? ControlStatus::kLimited
+               : ControlStatus::kOk;
+  }
+
+  ControlStatus fallback_nonfinite(double t, InputVec& u) noexcept {
+    if (have_plan_ && std::isfinite(t) && knot_of(t) < solver_.horizon())
+      u = pu_[static_cast<std::size_t>(knot_of(t))];
+    else
+      u = u_trim_;
+    clamp_to_bounds(u, solver_.input_lower_bound(), solver_.input_upper_bound());
+    return count(ControlStatus::kFallback);
+  }
+
+  /// No plan covers t: the LQR about the trim tracking the current reference, or the trim.
+  ControlStatus lqr_or_trim(double t, const StateVec& x, InputVec& u) const noexcept {
+    if (fallback_ != nullptr && fallback_->designed()) {
+      StateVec x_ref;
+      reference_state(*reference_, x_trim_, t - t_start_, x_ref);
+      fallback_->control(t, x, x_ref, u);
+      clamp_to_bounds(u, solver_.input_lower_bound(), solver_.input_upper_bound());
+    } else {
+      u = u_trim_;
+      clamp_to_bounds(u, solver_.input_lower_bound(), solver_.input_upper_bound());
+    }
+    return ControlStatus::kFallback;
+  }
+
+  template <typename T>
+  using AlignedVector = std::vector<T, Eigen::aligned_allocator<T>>;
+
+  MpcOptions options_;
+  Solver solver_;
+  bool valid_ = false;
+  const PayloadReference* reference_ = nullptr;
+  const FallbackLqr* fallback_ = nullptr;
+  StateVec x_trim_;
+  InputVec u_trim_;
+  double t_start_ = 0.0;
+  double h_ = 0.01;
+  long replan_every_ = 10;
+  long calls_since_replan_ = 0;
+  // the plan in force
+  AlignedVector<StateVec> px_;
+  AlignedVector<InputVec> pu_;
+  AlignedVector<GainMat> pK_;
+  double t_plan_ = 0.0;
+  bool have_plan_ = false;
+  bool plan_fresh_ = false;
+  MpcStats stats_;
+};
+
+}  // namespace slungload

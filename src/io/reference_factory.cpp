@@ -1,0 +1,50 @@
+#include "reference_factory.hpp"
+
+#include <cmath>
+#include <filesystem>
+#include <sstream>
+
+namespace slungload::io {
+
+namespace {
+Vector3 trim_position(const ExperimentConfig& cfg) {
+  return Vector3(cfg.trim.payload_position[0], cfg.trim.payload_position[1],
+                 cfg.trim.payload_position[2]);
+}
+}  // namespace
+
+void select_reference(ExperimentConfig& cfg, const std::string& value) {
+  if (value == "spiral" || value == "hover" || value == "figure8") {
+    cfg.reference.kind = value;
+    cfg.reference.file.clear();
+  } else {
+    cfg.reference.kind = "csv";
+    cfg.reference.file = value;
+  }
+}
+
+std::unique_ptr<PayloadReference> make_reference(const ExperimentConfig& cfg,
+                                                 const std::string& config_path) {
+  const std::string& kind = cfg.reference.kind;
+  if (kind == "spiral") return std::make_unique<SpiralReference>(cfg.spiral);
+  if (kind == "hover") return std::make_unique<HoverReference>(trim_position(cfg));
+  throw ConfigError("reference.kind: '" + kind + "' is not available yet");
+  (void)config_path;
+}
+
+void check_reference_start(const PayloadReference& r, const ExperimentConfig& cfg) {
+  PayloadSample s;
+  r.sample(0.0, s);
+  const Vector3 p0 = trim_position(cfg);
+  if ((s.position - p0).lpNorm<Eigen::Infinity>() > 1e-9) {
+    std::ostringstream m;
+    m.precision(10);
+    m << "trim.payload_position = [" << p0(0) << ", " << p0(1) << ", " << p0(2)
+      << "] differs from the start of the " << r.name() << " reference [" << s.position(0) << ", "
+      << s.position(1) << ", " << s.position(2)
+      << "]: set trim.payload_position to the reference's start";
+    throw ConfigError(m.str());
+  }
+}
+
+}  // namespace slungload::io

@@ -1,0 +1,400 @@
+// The closed-loop layer: runner (closed_loop.hpp), metrics observer, plan controller, the
+// discrete plant, and the controller interface as seen by a flight-stack user.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cstdio>
+#include <cmath>
+#include <cstdlib>
+#include <memory>
+#include <new>
+#include <vector>
+
+#include "slungload/closed_loop.hpp"
+#include "slungload/discrete_plant.hpp"
+#include "slungload/hover.hpp"
+#include "slungload/ilqr.hpp"
+#include "slungload/lqr.hpp"
+#include "slungload/plan_controller.hpp"
+#include "slungload/tracking.hpp"
+
+// ---- allocation counter (global operator new) -------------------------------------------------
+namespace {
+std::atomic<long> g_news{0};
+}
+__attribute__((noinline)) void* operator new(std::size_t n) {
+  ++g_news;
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+// noinline: GCC would otherwise see free() on a pointer from operator new once inlined
+__attribute__((noinline)) void operator delete(void* p) noexcept { std::free(p); }
+__attribute__((noinline)) void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+
+namespace {
+using namespace slungload;
+
+constexpr double kDt = 1e-3;
+
+struct Fixture {
+  Params p;
+  HoverTrim tr = symmetric_hover_trim(p);
+  SlungLoadDiscrete model{p, kDt};
+  std::unique_ptr<SlungLoadDareSolver> dare = std::make_unique<SlungLoadDareSolver>();
+  SlungLoadLqr lqr;
+  Fixture() { EXPECT_EQ(design_lqr(lqr, model, tr.x, tr.u, TrackingWeights{}, *dare), DareStatus::kOk); }
+};
+
+/// Stores every record (the independent recomputation of the metrics).
+struct Recorder final : ClosedLoopObserver {
+  std::vector<double> t, err2, tmin;
+  std::vector<VectorX> x;
+  std::vector<VectorU> u;
+  std::vector<ControlStatus> status;
+  int starts = 0, finishes = 0;
+  ClosedLoopStatus final_status = ClosedLoopStatus::kInvalidInput;
+  void on_start(const ClosedLoopRunInfo&) override { ++starts; }
+  bool on_step(const StepRecord& r) override {
+    t.push_back(r.t);
+    Vector3 e;
+    for (int j = 0; j < 3; ++j) e(j) = (*r.x)(x_pos(j)) - r.ref->position(j);
+    err2.push_back(e.squaredNorm());
+    tmin.push_back(std::min(r.tensions(0), r.tensions(1)));
+    x.push_back(*r.x);
+    u.push_back(*r.u);
+    status.push_back(r.status);
+    return true;
+  }
+  void on_finish(ClosedLoopStatus s) override {
+    ++finishes;
+    final_status = s;
+  }
+};
+
+TEST(ClosedLoop, LqrHoverRecoversAndMetricsMatchARecomputation) {
+  Fixture f;
+  DiscretePlant<SlungLoadDiscrete> plant(f.model);
+  const HoverReference ref(Vector3(0.0, 0.0, 1.0));
+  VectorX x0 = f.tr.x;
+  x0(x_pos(qi::kXP)) += 0.2;
+  x0(x_pos(qi::kZP)) -= 0.1;
+  ClosedLoopOptions o;
+  o.duration = 3.0;
+  o.dt = kDt;
+  MetricsObserver metrics(1.0);
+  Recorder rec;
+  const auto res = run_closed_loop(plant, f.lqr, ref, f.tr.x, x0, f.tr.u, o, {&metrics, &rec});
+  ASSERT_EQ(res.status, ClosedLoopStatus::kCompleted);
+  EXPECT_EQ(res.steps_flown, 3000);
+  EXPECT_NEAR(res.t_end, 3.0, 1e-12);
+  ASSERT_EQ(rec.t.size(), 3001u);  // K + 1 records
+  EXPECT_EQ(rec.starts, 1);
+  EXPECT_EQ(rec.finishes, 1);
+  EXPECT_EQ(rec.final_status, ClosedLoopStatus::kCompleted);
+  // the runner's records follow the plant: x_{k+1} = model.step applied to (x_k, u_k)
+  VectorX xn;
+  for (std::size_t k : {std::size_t{0}, std::size_t{1}, std::size_t{1500}}) {
+    f.model.step(rec.x[k], rec.u[k], xn);
+    EXPECT_LE((xn - rec.x[k + 1]).lpNorm<Eigen::Infinity>(), 1e-15);
+  }
+  // the final record repeats the last command (no control call)
+  EXPECT_EQ(rec.u[3000], rec.u[2999]);
+  // recomputation of the metrics from the stored records
+  double se = 0.0, se_win = 0.0, emax = 0.0, tmin = 1e300;
+  int n_win = 0;
+  for (std::size_t k = 0; k < rec.t.size(); ++k) {
+    se += rec.err2[k];
+    emax = std::max(emax, std::sqrt(rec.err2[k]));
+    tmin = std::min(tmin, rec.tmin[k]);
+    if (rec.t[k] >= 2.0 - 1e-12) {
+      se_win += rec.err2[k];
+      ++n_win;
+    }
+  }
+  const ClosedLoopMetrics& m = metrics.metrics();
+  EXPECT_EQ(m.records, 3001);
+  EXPECT_EQ(m.control_steps, 3000);
+  EXPECT_DOUBLE_EQ(m.rms_error_m, std::sqrt(se / 3001.0));
+  EXPECT_DOUBLE_EQ(m.max_error_m, emax);
+  EXPECT_EQ(n_win, 1001);
+  EXPECT_DOUBLE_EQ(m.final_rms_error_m, std::sqrt(se_win / n_win));
+  EXPECT_DOUBLE_EQ(m.min_tension_n, tmin);
+  EXPECT_NEAR(m.max_error_m, std::hypot(0.2, 0.1), 1e-12);  // the initial offset
+  // the LQR brings the payload back: the last second's error is far below the offset
+  EXPECT_LT(m.final_rms_error_m, 0.02);
+  EXPECT_EQ(m.fallback_steps, 0);
+  EXPECT_EQ(m.failed_steps, 0);
+  // hover with an offset: tensions stay near the hover value m_P g / sqrt(2)
+  EXPECT_GT(m.min_tension_n, 0.5 * f.tr.tensions(0));
+}
+
+/// A clock that advances 1 us per call to now(): every control call then takes exactly 1 us
+/// (two calls), so the step-time statistics are known exactly.
+struct FakeClock {
+  using duration = std::chrono::nanoseconds;
+  using rep = duration::rep;
+  using period = duration::period;
+  using time_point = std::chrono::time_point<FakeClock>;
+  static constexpr bool is_steady = true;
+  static long ticks;
+  static time_point now() noexcept { return time_point(duration(1000 * ticks++)); }
+};
+long FakeClock::ticks = 0;
+
+/// Controller whose call pattern drives the fake clock: call k takes (k % 100) + 1 us.
+struct TimedController {
+  const SlungLoadLqr* lqr;
+  int calls = 0;
+  ControlStatus control(double t, const VectorX& x, const VectorX& r, VectorU& u) {
+    FakeClock::ticks += calls % 100;  // extra microseconds inside the timed region
+    ++calls;
+    return lqr->control(t, x, r, u);
+  }
+};
+
+TEST(ClosedLoop, StepTimeStatisticsAreExactQuantiles) {
+  Fixture f;
+  DiscretePlant<SlungLoadDiscrete> plant(f.model);
+  const HoverReference ref(Vector3(0.0, 0.0, 1.0));
+  TimedController c{&f.lqr};
+  ClosedLoopOptions o;
+  o.duration = 1.0;  // 1000 calls: times 1..100 us, each value 10 times
+  MetricsObserver m;
+  ASSERT_TRUE(run_closed_loop<FakeClock>(plant, c, ref, f.tr.x, f.tr.x, f.tr.u, o, {&m}).ok());
+  EXPECT_DOUBLE_EQ(m.metrics().step_time_us_max, 100.0);
+  EXPECT_DOUBLE_EQ(m.metrics().step_time_us_mean, 50.5);
+  EXPECT_DOUBLE_EQ(m.metrics().step_time_us_median, 51.0);  // nearest rank: sorted[500]
+  EXPECT_DOUBLE_EQ(m.metrics().step_time_us_p99, 100.0);    // sorted[990]
+}
+
+/// A plant that fails at a given step (a flight stack's simulator would report its own).
+struct FailingPlant {
+  struct Report {
+    bool good = true;
+    int step = -1;
+    bool ok() const { return good; }
+  };
+  DiscretePlant<SlungLoadDiscrete> inner;
+  int fail_at;
+  int advances = 0;
+  Report reset(double t0, const VectorX& x0) { return Report{inner.reset(t0, x0).ok(), 0}; }
+  Report advance(const VectorU& u, double dt) {
+    if (advances == fail_at) return Report{false, advances};
+    ++advances;
+    return Report{inner.advance(u, dt).ok(), advances};
+  }
+  const VectorX& state() const { return inner.state(); }
+  const Params& params() const { return inner.params(); }
+};
+
+TEST(ClosedLoop, PlantFailureStopsTheRunAndIsReported) {
+  Fixture f;
+  FailingPlant plant{DiscretePlant<SlungLoadDiscrete>(f.model), 37};
+  const HoverReference ref(Vector3(0.0, 0.0, 1.0));
+  ClosedLoopOptions o;
+  o.duration = 0.1;
+  Recorder rec;
+  const auto res = run_closed_loop(plant, f.lqr, ref, f.tr.x, f.tr.x, f.tr.u, o, {&rec});
+  EXPECT_EQ(res.status, ClosedLoopStatus::kPlantFailed);
+  EXPECT_EQ(res.steps_flown, 37);
+  EXPECT_FALSE(res.plant_report.ok());
+  EXPECT_EQ(res.plant_report.step, 37);
+  EXPECT_EQ(rec.final_status, ClosedLoopStatus::kPlantFailed);
+  EXPECT_EQ(rec.t.size(), 38u);
+}
+
+struct NanController {
+  int calls = 0;
+  ControlStatus control(double, const VectorX&, const VectorX&, VectorU& u) {
+    ++calls;
+    u.setConstant(calls > 5 ? std::nan("") : 700.0);
+    return ControlStatus::kOk;
+  }
+};
+
+TEST(ClosedLoop, ANonFiniteCommandIsNeverFlown) {
+  Fixture f;
+  FailingPlant plant{DiscretePlant<SlungLoadDiscrete>(f.model), 1 << 30};
+  const HoverReference ref(Vector3(0.0, 0.0, 1.0));
+  NanController c;
+  ClosedLoopOptions o;
+  o.duration = 0.1;
+  const auto res = run_closed_loop(plant, c, ref, f.tr.x, f.tr.x, f.tr.u, o);
+  EXPECT_EQ(res.status, ClosedLoopStatus::kNonFiniteCommand);
+  EXPECT_EQ(plant.advances, 5);
+  EXPECT_TRUE(plant.state().allFinite());
+}
+
+TEST(ClosedLoop, InvalidOptionsAndStates) {
+  Fixture f;
+  DiscretePlant<SlungLoadDiscrete> plant(f.model);
+  const HoverReference ref(Vector3(0.0, 0.0, 1.0));
+  ClosedLoopOptions o;
+  o.duration = 0.1;
+  o.dt = 0.0;
+  EXPECT_EQ(run_closed_loop(plant, f.lqr, ref, f.tr.x, f.tr.x, f.tr.u, o).status,
+            ClosedLoopStatus::kInvalidInput);
+  o.dt = 0.03;  // 0.1 is not a whole number of periods
+  EXPECT_EQ(run_closed_loop(plant, f.lqr, ref, f.tr.x, f.tr.x, f.tr.u, o).status,
+            ClosedLoopStatus::kInvalidInput);
+  o.dt = kDt;
+  VectorX bad = f.tr.x;
+  bad(5) = std::nan("");
+  EXPECT_EQ(run_closed_loop(plant, f.lqr, ref, f.tr.x, bad, f.tr.u, o).status,
+            ClosedLoopStatus::kInvalidInput);
+  // a singular initial state is the plant's to refuse
+  VectorX sing = f.tr.x;
+  sing(x_pos(qi::kBeta1)) = kPi / 2.0;
+  const auto res = run_closed_loop(plant, f.lqr, ref, f.tr.x, sing, f.tr.u, o);
+  EXPECT_EQ(res.status, ClosedLoopStatus::kPlantFailed);
+  EXPECT_EQ(res.plant_report.status, StateStatus::kRopeSingular);
+}
+
+struct StopAt final : ClosedLoopObserver {
+  int k_stop;
+  explicit StopAt(int k) : k_stop(k) {}
+  bool on_step(const StepRecord& r) override { return r.k < k_stop; }
+};
+
+TEST(ClosedLoop, AnObserverCanStopTheRun) {
+  Fixture f;
+  DiscretePlant<SlungLoadDiscrete> plant(f.model);
+  const HoverReference ref(Vector3(0.0, 0.0, 1.0));
+  ClosedLoopOptions o;
+  o.duration = 0.1;
+  StopAt stop(10);
+  const auto res = run_closed_loop(plant, f.lqr, ref, f.tr.x, f.tr.x, f.tr.u, o, {&stop});
+  EXPECT_EQ(res.status, ClosedLoopStatus::kAborted);
+  EXPECT_EQ(res.steps_flown, 10);
+}
+
+TEST(ClosedLoop, ReferenceIsSampledFromTheRunStart) {
+  // t0 = 5 s: the spiral must still start at its own t = 0 (no jump at the first record).
+  Fixture f;
+  DiscretePlant<SlungLoadDiscrete> plant(f.model);
+  const SpiralReference ref;
+  ClosedLoopOptions o;
+  o.t0 = 5.0;
+  o.duration = 0.05;
+  Recorder rec;
+  ASSERT_TRUE(run_closed_loop(plant, f.lqr, ref, f.tr.x, f.tr.x, f.tr.u, o, {&rec}).ok());
+  EXPECT_DOUBLE_EQ(rec.t.front(), 5.0);
+  EXPECT_LE(rec.err2.front(), 1e-30);  // x0 = trim at (0, 0, 1) = spiral(0)
+}
+
+TEST(ClosedLoop, RunnerDoesNotAllocatePerStep) {
+  // Allocations of a whole run (MetricsObserver reserves its step-time buffer in on_start)
+  // must not depend on the number of steps.
+  Fixture f;
+  const SpiralReference ref;
+  auto count = [&](double duration) {
+    DiscretePlant<SlungLoadDiscrete> plant(f.model);
+    MetricsObserver m;
+    ClosedLoopOptions o;
+    o.duration = duration;
+    const long before = g_news.load();
+    EXPECT_TRUE(run_closed_loop(plant, f.lqr, ref, f.tr.x, f.tr.x, f.tr.u, o, {&m}).ok());
+    return g_news.load() - before;
+  };
+  const long a = count(0.1), b = count(2.0);
+  EXPECT_EQ(a, b);
+  EXPECT_LE(b, 1);  // the step-time buffer
+}
+
+
+// ---- the README's example, verbatim: a flight-stack user's own plant -------------------------
+// Your simulator (or a hardware-in-the-loop bridge): reset / advance / state / params.
+struct MyPlant {
+  struct Report {
+    bool good = true;
+    bool ok() const { return good; }
+  };
+  DiscretePlant<SlungLoadDiscrete> sim;  // here: the library's discrete model
+  Report reset(double t0, const VectorX& x0) { return {sim.reset(t0, x0).ok()}; }
+  Report advance(const VectorU& u, double dt) { return {sim.advance(u, dt).ok()}; }
+  const VectorX& state() const { return sim.state(); }
+  const Params& params() const { return sim.params(); }
+};
+
+TEST(ClosedLoop, ReadmeExampleUserPlant) {
+  const Params p;
+  const HoverTrim trim = symmetric_hover_trim(p);  // or trim::solve_trim (Ipopt)
+  const SlungLoadDiscrete model(p, 1e-3);
+  auto dare = std::make_unique<SlungLoadDareSolver>();
+  SlungLoadLqr lqr;
+  ASSERT_EQ(design_lqr(lqr, model, trim.x, trim.u, TrackingWeights{}, *dare), DareStatus::kOk);
+  MyPlant plant{DiscretePlant<SlungLoadDiscrete>(model)};
+  const SpiralReference spiral;
+  ClosedLoopOptions opt;
+  opt.duration = 10.0;
+  opt.dt = 1e-3;
+  MetricsObserver metrics;
+  const auto result = run_closed_loop(plant, lqr, spiral, trim.x, trim.x, trim.u, opt, {&metrics});
+  std::printf("%s, rms error %.4f m\n", to_string(result.status), metrics.metrics().rms_error_m);
+  EXPECT_TRUE(result.ok());
+  // the spiral moves at 0.2-0.6 m/s over these 10 s; a hover LQR without feed-forward lags it
+  // by centimetres, never by more than the spiral's own radius (2 m at 10 s)
+  EXPECT_LT(metrics.metrics().rms_error_m, 0.1);
+  EXPECT_GT(metrics.metrics().rms_error_m, 0.0);
+}
+
+// ---- the plan controller ----------------------------------------------------------------------
+using Solver = Ilqr<SlungLoadDiscrete>;
+
+TEST(PlanController, FliesAConvergedPlanAndRefusesAFailedOne) {
+  Fixture f;
+  constexpr int N = 300;
+  auto s = std::make_unique<Solver>(f.model, N);
+  const TrackingWeights w;
+  ASSERT_TRUE(s->set_weights(state_weight_matrix(w), input_weight_matrix(w), state_weight_matrix(w)));
+  ASSERT_TRUE(s->set_input_bounds(VectorU::Constant(f.p.rotor_speed_min),
+                                  VectorU::Constant(f.p.rotor_speed_max)));
+  const SpiralReference ref;
+  ASSERT_TRUE(set_tracking_reference(*s, ref, f.tr.x, f.tr.u, 0.0, kDt));
+  s->set_controls(f.tr.u);
+  PlanController<Solver> pc(f.tr.u);
+  VectorU u;
+  EXPECT_EQ(pc.control(0.0, f.tr.x, f.tr.x, u), ControlStatus::kFailed);  // not armed
+  EXPECT_EQ(u, f.tr.u);
+  EXPECT_FALSE(pc.arm(*s, 0.0, kDt));  // not solved yet
+  ASSERT_EQ(s->solve(f.tr.x), IlqrStatus::kConverged);
+  ASSERT_TRUE(pc.arm(*s, 0.0, kDt));
+  // on the plan, the law returns u*_t exactly; the knot is the one whose period contains t
+  for (int k : {0, 1, 150, N - 1}) {
+    const double t = k * kDt;
+    EXPECT_EQ(pc.control(t, s->state(k), f.tr.x, u), ControlStatus::kOk);
+    EXPECT_LE((u - s->control(k)).lpNorm<Eigen::Infinity>(), 1e-12) << k;
+    EXPECT_EQ(pc.control(t + 0.6 * kDt, s->state(k), f.tr.x, u), ControlStatus::kOk);
+    EXPECT_LE((u - s->control(k)).lpNorm<Eigen::Infinity>(), 1e-12) << k;
+  }
+  // off the plan: u* + K (x - x*), with the sign convention of controller.hpp
+  VectorX x = s->state(100);
+  x(x_pos(qi::kZP)) -= 0.01;
+  ASSERT_EQ(pc.control(0.1, x, f.tr.x, u), ControlStatus::kOk);
+  const VectorU expect = s->control(100) + s->gain(100) * (x - s->state(100));
+  EXPECT_LE((u - expect).lpNorm<Eigen::Infinity>(), 1e-9);
+  EXPECT_GT((u - s->control(100)).sum(), 0.0);  // payload too low: more total thrust
+  // past the end: the last knot's law, flagged as a fallback
+  EXPECT_EQ(pc.control(N * kDt + 1.0, s->state(N - 1), f.tr.x, u), ControlStatus::kFallback);
+  EXPECT_TRUE(u.allFinite());
+  // a non-finite measurement: the plan's open-loop command, a fallback
+  x(3) = std::nan("");
+  EXPECT_EQ(pc.control(0.1, x, f.tr.x, u), ControlStatus::kFallback);
+  EXPECT_EQ(u, s->control(100));
+  // a large error saturates: kLimited, inside the bounds
+  x = s->state(100);
+  x(x_pos(qi::kZP)) -= 50.0;
+  EXPECT_EQ(pc.control(0.1, x, f.tr.x, u), ControlStatus::kLimited);
+  EXPECT_LE(u.maxCoeff(), f.p.rotor_speed_max);
+  // an iteration-limited plan is flown only when accepted
+  IlqrOptions o;
+  o.max_iterations = 1;
+  ASSERT_TRUE(s->set_options(o));
+  s->set_controls(f.tr.u);
+  ASSERT_EQ(s->solve(f.tr.x), IlqrStatus::kIterationLimit);
+  EXPECT_TRUE(pc.arm(*s, 0.0, kDt, true));
+  EXPECT_FALSE(pc.arm(*s, 0.0, kDt, false));
+  EXPECT_EQ(pc.control(0.0, f.tr.x, f.tr.x, u), ControlStatus::kFailed);
+}
+
+}  // namespace
