@@ -14,13 +14,18 @@
 //   T1, T2  rope tensions [N] (positive = taut)
 // Parameters: table 2 of the paper (slungload::Params defaults).
 //
-// Exit status: 0 success; 2 malformed input (wrong column count, non-numeric or non-finite
-// field: the message on stderr names the line and column) or bad command line; 1 when the
-// file cannot be opened or the output cannot be written. On any error nothing is written
-// to standard output: results are buffered until every row has been read and evaluated.
-// Warnings (stderr, exit status unaffected): states within 5 degrees of a coordinate
-// singularity (beta or theta at +-90 deg), which are evaluated but ill-conditioned; and a
-// numeric first row, which is taken as the header and so not evaluated.
+// Exit status: 0 success; 2 bad input or bad command line; 1 when the file cannot be opened
+// or the output cannot be written. Bad input, each reported on stderr with its line:
+//   - a malformed row: wrong column count, non-numeric or non-finite field (line and column);
+//   - a singular configuration: beta_k or theta_k within 5 deg of +-90 deg (model.hpp
+//     check_state, kDefaultSingularMarginRad), where M(q) is singular or ill-conditioned;
+//   - a row whose result is not finite (e.g. rotor speeds so large that w^2 overflows): the
+//     line and the first non-finite output column.
+// On any error nothing is written to standard output: results are buffered and printed
+// only when every row has been read and evaluated and every result is finite.
+// Warning (stderr, exit status unaffected): a numeric first row, which is taken as the
+// header and so not evaluated.
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
@@ -31,6 +36,7 @@
 #include <CLI/CLI.hpp>
 
 #include "csv.hpp"
+#include "slungload/constants.hpp"
 #include "slungload/model.hpp"
 #include "slungload/params.hpp"
 #include "slungload/state.hpp"
@@ -82,8 +88,8 @@ void evaluate(const Params& p, const std::vector<double>& in, std::vector<double
   out.push_back(T(1));
 }
 
-/// A singularity warning for the state of one row, or an empty string.
-std::string singularity_warning(const std::vector<double>& in) {
+/// Why the state of one row cannot be evaluated (non-finite or singular), or "".
+std::string state_error(const std::vector<double>& in) {
   VectorX x;
   for (int i = 0; i < kNq; ++i) {
     x(x_pos(i)) = in[static_cast<std::size_t>(i)];
@@ -91,7 +97,20 @@ std::string singularity_warning(const std::vector<double>& in) {
   }
   const StateCheck c = check_state(x);
   if (c.ok()) return {};
-  return std::string(to_string(c.status)) + " (" + coordinate_name(c.index) + ")";
+  if (c.status == StateStatus::kNonFinite)  // the CSV reader rejects these first
+    return std::string(to_string(c.status)) + " in the state";
+  std::ostringstream s;
+  s.precision(17);
+  s << to_string(c.status) << ": " << coordinate_name(c.index) << " = " << x(x_pos(c.index))
+    << " rad is within " << kDefaultSingularMarginRad * kRadToDeg << " deg of +-90 deg";
+  return s.str();
+}
+
+/// Index of the first non-finite value of an output row, or -1.
+int first_non_finite_column(const std::vector<double>& out) {
+  for (std::size_t i = 0; i < out.size(); ++i)
+    if (!std::isfinite(out[i])) return static_cast<int>(i);
+  return -1;
 }
 
 }  // namespace
@@ -143,13 +162,23 @@ int main(int argc, char** argv) {
   std::ostringstream buffer;
   io::CsvWriter writer(buffer, 17);
   writer.header(output_header());
+  const std::vector<std::string> columns = output_header();
   std::vector<double> out;
   for (std::size_t r = 0; r < table.rows.size(); ++r) {
-    const std::string w = singularity_warning(table.rows[r]);
-    if (!w.empty())
-      std::cerr << "model_eval: " << name << ": line " << table.lines[r] << ": warning: " << w
-                << "\n";
+    const std::string why = state_error(table.rows[r]);
+    if (!why.empty()) {
+      std::cerr << "model_eval: " << name << ": line " << table.lines[r] << ": " << why
+                << "; nothing written\n";
+      return 2;
+    }
     evaluate(p, table.rows[r], out);
+    const int bad = first_non_finite_column(out);
+    if (bad >= 0) {
+      std::cerr << "model_eval: " << name << ": line " << table.lines[r]
+                << ": the result is not finite (" << columns[static_cast<std::size_t>(bad)]
+                << " = " << out[static_cast<std::size_t>(bad)] << "); nothing written\n";
+      return 2;
+    }
     writer.row(out);
   }
 

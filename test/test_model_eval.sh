@@ -4,8 +4,9 @@
 # Generates a small input, runs the binary from a file, from '-' and from plain stdin, and
 # checks: 197 columns and the header names; M symmetric with a positive diagonal;
 # M qdd = f row by row (which also checks the row-major order and the column blocks);
-# the 17 significant digits; and that malformed inputs exit 2 with the line and column in
-# the message and nothing on stdout. POSIX sh and awk only (awk for the arithmetic).
+# the 17 significant digits; that malformed inputs exit 2 with the line and column in
+# the message and nothing on stdout; and that a singular configuration (beta or theta
+# within 5 deg of +-90 deg) or a non-finite result exits 2 naming the line, nothing on stdout. POSIX sh and awk only (awk for the arithmetic).
 set -u
 exe=$1
 dir=$2
@@ -113,20 +114,42 @@ head -n 1 "$dir/good.csv" > "$dir/header_only.csv"
 "$exe" "$dir/header_only.csv" > "$dir/out_header.csv" 2>/dev/null || fail "header only: exit $?"
 [ "$(wc -l < "$dir/out_header.csv" | tr -d ' ')" = 1 ] || fail "header only: expected 1 line"
 
-# --- warnings: exit 0, results on stdout, a note on stderr ------------------------------
+# --- warning: exit 0, results on stdout, a note on stderr -------------------------------
 # A header-less file: its first row is taken as the header (and reported).
 tail -n +2 "$dir/good.csv" > "$dir/no_header.csv"
 "$exe" "$dir/no_header.csv" > "$dir/out_nh.csv" 2> "$dir/nh.err" || fail "no header: exit $?"
 grep -q "warning: the header row is numeric" "$dir/nh.err" || fail "no header: no warning"
 [ "$(wc -l < "$dir/out_nh.csv" | tr -d ' ')" = "$rows" ] || fail "no header: expected $rows lines"
-# A state at the rope singularity beta1 = 90 deg (line 3): evaluated, and reported.
-awk -F, -v OFS=, 'NR == 3 { $5 = "1.5707963267948966" } { print }' "$dir/good.csv" \
-  > "$dir/singular.csv"
-"$exe" "$dir/singular.csv" > "$dir/out_sing.csv" 2> "$dir/sing.err" || fail "singular: exit $?"
-grep -q "line 3: warning: rope angle beta" "$dir/sing.err" ||
-  fail "singular: no warning naming line 3: $(cat "$dir/sing.err")"
-[ "$(wc -l < "$dir/out_sing.csv" | tr -d ' ')" = $((rows + 1)) ] || fail "singular: row count"
 
+# --- rows that cannot be evaluated: exit 2, the line on stderr, nothing on stdout --------
+# bad_row NAME LINE COLUMN VALUE PATTERN: set field COLUMN of LINE to VALUE and expect
+# exit 2, "line LINE" and PATTERN on stderr, and an empty stdout (the good rows before and
+# after it are not printed either: the output is all or nothing).
+bad_row() {
+  name=$1 line=$2 col=$3 value=$4 pattern=$5
+  awk -F, -v OFS=, -v L="$line" -v C="$col" -v V="$value" 'NR == L { $C = V } { print }' \
+    "$dir/good.csv" > "$dir/$name.csv"
+  "$exe" "$dir/$name.csv" > "$dir/$name.out" 2> "$dir/$name.err"
+  rc=$?
+  [ "$rc" -eq 2 ] || fail "$name: exit $rc, expected 2"
+  [ -s "$dir/$name.out" ] && fail "$name: wrote to stdout on error"
+  grep -q "line $line: .*$pattern" "$dir/$name.err" ||
+    fail "$name: message lacks 'line $line: ... $pattern': $(cat "$dir/$name.err")"
+}
+# The coordinate singularities (model.hpp check_state, 5 deg margin): beta_k, theta_k at
+# +-90 deg exactly and 4 deg inside the margin. Columns: beta1 5, theta1 7, beta2 10, theta2 12.
+bad_row beta1_90 3 5 1.5707963267948966 "rope angle beta.*beta1"
+bad_row beta2_minus_86 4 10 -1.5009831567151235 "rope angle beta.*beta2"
+bad_row theta1_94 2 7 1.6406094968746698 "pitch theta.*theta1"
+bad_row theta2_minus_90 5 12 -1.5707963267948966 "pitch theta.*theta2"
+# Just outside the margin (beta1 = 84 deg): evaluated, exit 0.
+awk -F, -v OFS=, 'NR == 3 { $5 = "1.4660765716752369" } { print }' "$dir/good.csv" \
+  > "$dir/beta1_84.csv"
+"$exe" "$dir/beta1_84.csv" > "$dir/beta1_84.out" 2> "$dir/beta1_84.err" ||
+  fail "beta1 = 84 deg: exit $? ($(cat "$dir/beta1_84.err"))"
+[ "$(wc -l < "$dir/beta1_84.out" | tr -d ' ')" = $((rows + 1)) ] || fail "beta1 = 84 deg: rows"
+# A finite input whose result is not: w1 = 1e200 rad/s overflows w1^2 (column 27 is w1).
+bad_row overflow_result 4 27 1e200 "the result is not finite (f_"
 # --- malformed inputs --------------------------------------------------------------------
 # mutate NAME LINE COLUMN VALUE: replace field COLUMN of LINE ("drop" removes it, "add"
 # appends one more field) and expect exit 2, "line L, column C" on stderr, empty stdout.
