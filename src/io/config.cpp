@@ -1,7 +1,11 @@
 #include "config.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <filesystem>
 #include <initializer_list>
+#include <limits>
 #include <sstream>
 
 #include <toml++/toml.h>
@@ -42,7 +46,19 @@ void read(const toml::table& t, const std::string& prefix, const char* key, int&
   const toml::node* n = t.get(key);
   if (!n) return;
   if (!n->is_integer()) fail(prefix + key, "expected an integer" + where(*n));
-  out = static_cast<int>(*n->value<int64_t>());
+  const int64_t v = n->as_integer()->get();  // TOML integers are 64-bit
+  if (v < std::numeric_limits<int>::min() || v > std::numeric_limits<int>::max())
+    fail(prefix + key, "integer " + std::to_string(v) + " does not fit in int (" +
+                           std::to_string(std::numeric_limits<int>::min()) + " .. " +
+                           std::to_string(std::numeric_limits<int>::max()) + ")" + where(*n));
+  out = static_cast<int>(v);
+}
+
+void read(const toml::table& t, const std::string& prefix, const char* key, bool& out) {
+  const toml::node* n = t.get(key);
+  if (!n) return;
+  if (!n->is_boolean()) fail(prefix + key, "expected true or false" + where(*n));
+  out = n->as_boolean()->get();
 }
 
 void read(const toml::table& t, const std::string& prefix, const char* key, std::string& out) {
@@ -87,6 +103,18 @@ void require(bool ok, const std::string& key, const std::string& why) {
   if (!ok) fail(key, why);
 }
 
+/// value must be one of `allowed`; otherwise an error naming the key and listing them.
+template <std::size_t N>
+void require_one_of(const std::string& value, const char* const (&allowed)[N],
+                    const std::string& key) {
+  std::string list;
+  for (std::size_t i = 0; i < N; ++i) {
+    if (value == allowed[i]) return;
+    list += (i == 0 ? "\"" : (i + 1 == N ? " or \"" : ", \"")) + std::string(allowed[i]) + "\"";
+  }
+  fail(key, "expected " + list + ", got \"" + value + "\"");
+}
+
 }  // namespace
 
 ExperimentConfig load_config(const std::string& path) {
@@ -100,7 +128,8 @@ ExperimentConfig load_config(const std::string& path) {
     throw ConfigError(s.str());
   }
   ExperimentConfig c;
-  check_keys(root, "", {"duration", "dt", "params", "weights", "trajectory", "trim", "plant", "ilqr"});
+  check_keys(root, "", {"duration", "dt", "params", "weights", "reference", "trajectory",
+                        "figure8", "trim", "plant", "ilqr"});
   read(root, "", "duration", c.duration);
   read(root, "", "dt", c.dt);
   if (const auto* t = sub(root, "", "params")) {
@@ -140,6 +169,25 @@ ExperimentConfig load_config(const std::string& path) {
     read(*t, p, "yaw_rate", w.yaw_rate);
     read(*t, p, "rotor", w.rotor);
   }
+  if (const auto* t = sub(root, "", "reference")) {
+    const std::string p = "reference.";
+    check_keys(*t, p, {"kind", "file"});
+    read(*t, p, "kind", c.reference.kind);
+    read(*t, p, "file", c.reference.file);
+    // A relative CSV path is relative to the config file's directory.
+    if (!c.reference.file.empty()) {
+      const std::filesystem::path f(c.reference.file);
+      if (f.is_relative())
+        c.reference.file = (std::filesystem::path(path).parent_path() / f).lexically_normal().string();
+    }
+  }
+  if (const auto* t = sub(root, "", "figure8")) {
+    const std::string p = "figure8.";
+    check_keys(*t, p, {"peak_speed", "peak_acceleration", "heading_deg"});
+    read(*t, p, "peak_speed", c.figure8.peak_speed);
+    read(*t, p, "peak_acceleration", c.figure8.peak_acceleration);
+    read(*t, p, "heading_deg", c.figure8.heading_deg);
+  }
   if (const auto* t = sub(root, "", "trajectory")) {
     const std::string p = "trajectory.";
     check_keys(*t, p, {"radius_rate", "angular_rate", "z0", "climb_rate"});
@@ -164,10 +212,14 @@ ExperimentConfig load_config(const std::string& path) {
   }
   if (const auto* t = sub(root, "", "ilqr")) {
     const std::string p = "ilqr.";
-    check_keys(*t, p, {"max_iterations", "cost_tolerance", "discretisation"});
+    check_keys(*t, p, {"max_iterations", "cost_tolerance", "discretisation", "terminal_weight",
+                       "initialization", "accept_iteration_limit"});
     read(*t, p, "max_iterations", c.ilqr.max_iterations);
     read(*t, p, "cost_tolerance", c.ilqr.cost_tolerance);
     read(*t, p, "discretisation", c.ilqr.discretisation);
+    read(*t, p, "terminal_weight", c.ilqr.terminal_weight);
+    read(*t, p, "initialization", c.ilqr.initialization);
+    read(*t, p, "accept_iteration_limit", c.ilqr.accept_iteration_limit);
   }
   validate(c);
   return c;
@@ -191,6 +243,19 @@ void validate(const ExperimentConfig& c) {
   const double steps = c.duration / c.dt;
   require(std::abs(steps - std::round(steps)) < 1e-6 * steps, "duration",
           "must be a whole number of control periods dt");
+  require_one_of(c.reference.kind, kReferenceKinds, "reference.kind");
+  if (c.reference.kind == "csv")
+    require(!c.reference.file.empty(), "reference.file",
+            "required when reference.kind = \"csv\" (a CSV of t, x, y, z)");
+  else
+    require(c.reference.file.empty(), "reference.file",
+            "is set, but it is used only with reference.kind = \"csv\" (kind is \"" +
+                c.reference.kind + "\")");
+  require(std::isfinite(c.figure8.peak_speed) && c.figure8.peak_speed > 0.0,
+          "figure8.peak_speed", "must be finite and > 0 m/s");
+  require(std::isfinite(c.figure8.peak_acceleration) && c.figure8.peak_acceleration > 0.0,
+          "figure8.peak_acceleration", "must be finite and > 0 m/s^2");
+  require(std::isfinite(c.figure8.heading_deg), "figure8.heading_deg", "must be finite");
   require(std::isfinite(c.spiral.radius_rate), "trajectory.radius_rate", "must be finite");
   require(std::isfinite(c.spiral.angular_rate), "trajectory.angular_rate", "must be finite");
   require(std::isfinite(c.spiral.z0), "trajectory.z0", "must be finite");
@@ -206,6 +271,24 @@ void validate(const ExperimentConfig& c) {
             "trim.beta_deg", "must be in (-90, 90) deg");
     require(std::isfinite(c.trim.yaw_deg[k]), "trim.yaw_deg", "must be finite");
   }
+  if (c.reference.kind == "spiral") {
+    // The spiral starts at (0, 0, z0) (reference.hpp spiral_payload at t = 0); the trim the
+    // controllers linearise about and the plant starts from must be there. (For the other
+    // kinds the app checks the reference's start.)
+    const std::array<double, 3> start{0.0, 0.0, c.spiral.z0};
+    double gap = 0.0;
+    for (std::size_t i = 0; i < 3; ++i)
+      gap = std::max(gap, std::abs(start[i] - c.trim.payload_position[i]));
+    if (!(gap <= kStartTolerance)) {
+      std::ostringstream s;
+      s.precision(17);
+      s << "the spiral starts at (0, 0, trajectory.z0) = (0, 0, " << c.spiral.z0
+        << ") m but trim.payload_position = (" << c.trim.payload_position[0] << ", "
+        << c.trim.payload_position[1] << ", " << c.trim.payload_position[2]
+        << ") m; they must agree within " << kStartTolerance << " m";
+      fail("trajectory.z0 / trim.payload_position", s.str());
+    }
+  }
   require(std::isfinite(c.plant.rtol) && c.plant.rtol > 0.0 && c.plant.rtol < 1.0, "plant.rtol",
           "must be in (0, 1)");
   require(std::isfinite(c.plant.atol) && c.plant.atol > 0.0, "plant.atol", "must be > 0");
@@ -213,8 +296,10 @@ void validate(const ExperimentConfig& c) {
           "must be in [1, 10000]");
   require(std::isfinite(c.ilqr.cost_tolerance) && c.ilqr.cost_tolerance > 0.0,
           "ilqr.cost_tolerance", "must be > 0");
-  require(c.ilqr.discretisation == "semi_implicit_euler" || c.ilqr.discretisation == "rk4",
-          "ilqr.discretisation", "expected \"semi_implicit_euler\" or \"rk4\"");
+  static constexpr const char* kDiscretisations[] = {"semi_implicit_euler", "rk4"};
+  require_one_of(c.ilqr.discretisation, kDiscretisations, "ilqr.discretisation");
+  require_one_of(c.ilqr.terminal_weight, kTerminalWeights, "ilqr.terminal_weight");
+  require_one_of(c.ilqr.initialization, kIlqrInitializations, "ilqr.initialization");
 }
 
 nlohmann::json to_json(const ExperimentConfig& c) {
@@ -242,6 +327,10 @@ nlohmann::json to_json(const ExperimentConfig& c) {
                   {"attitude", w.attitude},                 {"attitude_rate", w.attitude_rate},
                   {"yaw", w.yaw},                           {"yaw_rate", w.yaw_rate},
                   {"rotor", w.rotor}};
+  j["reference"] = {{"kind", c.reference.kind}, {"file", c.reference.file}};
+  j["figure8"] = {{"peak_speed", c.figure8.peak_speed},
+                  {"peak_acceleration", c.figure8.peak_acceleration},
+                  {"heading_deg", c.figure8.heading_deg}};
   j["trajectory"] = {{"radius_rate", c.spiral.radius_rate},
                      {"angular_rate", c.spiral.angular_rate},
                      {"z0", c.spiral.z0},
@@ -253,7 +342,10 @@ nlohmann::json to_json(const ExperimentConfig& c) {
   j["plant"] = {{"rtol", c.plant.rtol}, {"atol", c.plant.atol}};
   j["ilqr"] = {{"max_iterations", c.ilqr.max_iterations},
                {"cost_tolerance", c.ilqr.cost_tolerance},
-               {"discretisation", c.ilqr.discretisation}};
+               {"discretisation", c.ilqr.discretisation},
+               {"terminal_weight", c.ilqr.terminal_weight},
+               {"initialization", c.ilqr.initialization},
+               {"accept_iteration_limit", c.ilqr.accept_iteration_limit}};
   j["duration_s"] = c.duration;
   j["dt_s"] = c.dt;
   return j;

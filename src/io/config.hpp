@@ -1,8 +1,8 @@
 #pragma once
 // Experiment configuration for the apps: a human-editable TOML file (see
 // configs/spiral.toml for every key with its default). Angles in the file are in degrees
-// (documented per key); everything else SI. Unknown keys and wrong types are errors that
-// name the key.
+// (documented per key); everything else SI. Unknown keys, wrong types, integers that do not
+// fit in int and unknown values of the string keys are errors that name the key.
 #include <array>
 #include <stdexcept>
 #include <string>
@@ -37,12 +37,45 @@ struct IlqrSettings {
   int max_iterations = 50;
   double cost_tolerance = 1e-6;  ///< relative cost decrease that counts as converged
   std::string discretisation = "semi_implicit_euler";  ///< or "rk4"
+  /// Terminal weight Q_f: "dare" (the DARE solution P_inf at the final reference) or
+  /// "stage" (Q_f = Q).
+  std::string terminal_weight = "dare";
+  /// Initial plan: "lqr" (the LQR closed-loop rollout) or "trim" (the trim controls).
+  std::string initialization = "lqr";
+  /// Fly a plan whose solve stopped at max_iterations (reported in the summary); false: an
+  /// error.
+  bool accept_iteration_limit = true;
 };
+
+/// Which payload reference the experiment tracks.
+struct ReferenceSettings {
+  std::string kind = "spiral";  ///< "spiral" | "hover" | "figure8" | "csv"
+  /// CSV path (kind = "csv", required then; empty otherwise). load_config() resolves a
+  /// relative path against the config file's directory.
+  std::string file;
+};
+
+/// The figure-eight (lemniscate) reference: peak payload speed and acceleration.
+struct Figure8Settings {
+  double peak_speed = 5.0;         ///< [m/s], > 0
+  double peak_acceleration = 8.0;  ///< [m/s^2], > 0
+  double heading_deg = 0.0;        ///< direction of the long axis in the x-y plane [deg]
+};
+
+/// The allowed values of the string keys, for messages and the apps.
+inline constexpr const char* kReferenceKinds[] = {"spiral", "hover", "figure8", "csv"};
+inline constexpr const char* kTerminalWeights[] = {"dare", "stage"};
+inline constexpr const char* kIlqrInitializations[] = {"lqr", "trim"};
+
+/// Tolerance of the spiral-start check in validate() [m].
+constexpr double kStartTolerance = 1e-9;
 
 struct ExperimentConfig {
   Params params;
   TrackingWeights weights;
-  SpiralSpec spiral;
+  ReferenceSettings reference;
+  SpiralSpec spiral;  ///< the [trajectory] table
+  Figure8Settings figure8;
   TrimSpec trim;
   PlantSettings plant;
   IlqrSettings ilqr;
@@ -53,7 +86,11 @@ struct ExperimentConfig {
 /// Reads a TOML file over the defaults. Throws ConfigError naming the file, line and key.
 ExperimentConfig load_config(const std::string& path);
 
-/// Checks every value; throws ConfigError naming the first bad one.
+/// Checks every value; throws ConfigError naming the first bad one. Includes: the weights
+/// (Q diagonal >= 0 and finite, i.e. positive semidefinite; R = rotor I with rotor > 0, i.e.
+/// positive definite), the string keys against their allowed values, reference.file
+/// (required for kind "csv", unused otherwise), and for kind "spiral" that the spiral's start
+/// (0, 0, trajectory.z0) equals trim.payload_position within kStartTolerance.
 void validate(const ExperimentConfig& c);
 
 /// The configuration as JSON (for the summaries).
