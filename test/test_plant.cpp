@@ -20,6 +20,7 @@
 #include <type_traits>
 #include <vector>
 
+#include "slungload/constants.hpp"
 #include "slungload/discrete.hpp"
 
 namespace {
@@ -31,7 +32,6 @@ using slungload::sim::PlantOptions;
 using slungload::sim::PlantStatus;
 using slungload::sim::StepReport;
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kGrowth = 100.0;  // global / local error factor (see the file comment)
 constexpr double kHoverSpeed = 735.687;
 constexpr double kUpdate = 1e-3;   // controller period [s]
@@ -482,16 +482,23 @@ TEST(PlantContract, SingularConfigurationDuringIntegration) {
 
 // Rotors off from hover: everything falls freely with the same acceleration -g, so the ropes
 // carry no load (T = 0 up to round-off, at or below min_tension): slack.
+// The ropes unload the instant the rotors stop (the tensions jump with u): reported at the
+// start of that interval, t = 1 ms, with nothing integrated.
 TEST(PlantContract, RopeSlackWhenRotorsStop) {
   CvodePlant plant{Params{}};
   expect_ok(plant.reset(0.0, hover_state()));
   expect_ok(plant.advance(hover_input(), kUpdate));
+  const VectorX x_before = plant.state();
   const StepReport r = plant.advance(VectorU::Zero(), kUpdate);
   ASSERT_EQ(r.status, PlantStatus::kRopeSlack) << r.message;
   EXPECT_EQ(r.index, 0);
-  EXPECT_NEAR(r.t, 2 * kUpdate, 1e-12);
+  EXPECT_NEAR(r.t, kUpdate, 1e-12);
+  EXPECT_EQ(plant.time(), r.t);
+  EXPECT_EQ(plant.state(), x_before);
   EXPECT_NE(r.message.find("rope 1"), std::string::npos) << r.message;
+  EXPECT_NE(r.message.find("start of the interval"), std::string::npos) << r.message;
   EXPECT_LT(plant.tensions().cwiseAbs().maxCoeff(), 1e-9);
+  EXPECT_EQ(plant.advance(hover_input(), kUpdate).status, PlantStatus::kRopeSlack);  // sticky
 
   PlantOptions o;
   o.check_tension = false;
@@ -513,6 +520,144 @@ TEST(PlantContract, RopeSlackWhenThrustPushesTowardsPayload) {
   ASSERT_EQ(r.status, PlantStatus::kRopeSlack) << r.message;
   EXPECT_EQ(r.index, 0);
   EXPECT_LT(plant.tensions()(0), 0.0);
+}
+
+// ------------------------------------------------------------------------------------------
+// Slack inside one interval: CVODE's root finding on g_k = T_k - min_tension
+
+double rope_tension(const Params& p, const VectorX& x, const VectorU& u, int k) {
+  VectorQ q, qd, qdd;
+  Eigen::Vector2d T;
+  split_state<VectorX, double>(x, q, qd);
+  accelerations_and_tensions<double>(p, q, qd, u, qdd, T);
+  return T(k);
+}
+
+/// The scenario: quadrotor 1 at the hover trim but pitching towards the payload at 18 rad/s,
+/// with a strong restoring pitch torque held for one 250 ms interval (rotor 1 +450 rad/s,
+/// rotor 3 -450 rad/s: tau_y = L kF (w3^2 - w1^2) = -0.34 N m, 77 rad/s^2). The pitch swings
+/// out to ~+0.95 rad and back: the thrust turns towards the payload, rope 1 unloads, goes
+/// slack (T_1 < 0) near 0.1 s and is taut again (T_1 ~ 2 N) at 0.25 s.
+struct DipScenario {
+  VectorX x0;
+  VectorU u;
+  double interval = 0.25;
+};
+
+DipScenario dip_scenario() {
+  DipScenario d;
+  d.x0 = hover_state();
+  d.x0(x_vel(qi::kTheta1)) = 18.0;
+  d.u = hover_input();
+  d.u(u_rotor(0, 0)) += 450.0;
+  d.u(u_rotor(0, 2)) -= 450.0;
+  return d;
+}
+
+/// Independent estimate of the event: fixed-step RK4 (h = 1e-5 s) of the same held input,
+/// scanning T_1 for its first crossing of `threshold` from above, then bisection on the RK4
+/// sub-step length inside the bracketing step (an RK4 step of length s <= h is accurate to
+/// O(s^5), ~1e-14 in x here), so the crossing time of the RK4 solution is resolved to 1e-13 s.
+struct Crossing {
+  bool found = false;
+  double t = 0;
+  VectorX x;               ///< RK4 state at the crossing
+  double min_other = 1e9;  ///< smallest T_2 before the crossing
+  double slope = 0;        ///< dT_1/dt at the crossing [N/s] (difference over the bracket)
+};
+
+Crossing rk4_crossing(const Params& p, const DipScenario& d, double threshold) {
+  const double h = 1e-5;
+  const int n = static_cast<int>(std::lround(d.interval / h));
+  Crossing c;
+  VectorX x = d.x0, xn;
+  for (int i = 0; i < n; ++i) {
+    c.min_other = std::min(c.min_other, rope_tension(p, x, d.u, 1));
+    rk4_step<double>(p, x, d.u, h, xn);
+    const double t0 = rope_tension(p, x, d.u, 0), t1 = rope_tension(p, xn, d.u, 0);
+    if (t0 > threshold && !(t1 > threshold)) {
+      double lo = 0, hi = h;
+      VectorX xs;
+      for (int it = 0; it < 60; ++it) {
+        const double mid = 0.5 * (lo + hi);
+        rk4_step<double>(p, x, d.u, mid, xs);
+        (rope_tension(p, xs, d.u, 0) > threshold ? lo : hi) = mid;
+      }
+      rk4_step<double>(p, x, d.u, hi, c.x);
+      c.found = true;
+      c.t = i * h + hi;
+      c.slope = (t1 - t0) / h;
+      return c;
+    }
+    x = xn;
+  }
+  return c;
+}
+
+// The event lies wholly inside one interval, so a check at t + dt alone passes it (asserted
+// on the oracle: T_1 > threshold at both ends). Two thresholds: the default min_tension
+// (a true slack, T_1 = 1e-6 N) and a margin of 1 N.
+//
+// Tolerance of the time: CVODE keeps each local error below rtol |x| + atol; the global error
+// after one restarted interval of ~100 steps is bounded by kGrowth (rtol |x|_inf + atol) in x
+// (|x|_inf = 18 rad/s here). T_1 moves by at most ~20 N per unit of x (the largest
+// sensitivity, to the pitch rate through the centripetal and thrust-direction terms, is
+// m_Q L |omega| ~ 0.55 * 1 * 2 * 18 = 20 N s/rad), so |dT| <= 20 * kGrowth (rtol |x| + atol)
+// and |dt| <= |dT| / |dT_1/dt|. CVODE's root is located to ~1e-14 s on its own solution.
+// Reporting at the end of CVODE's step instead of the root would be off by a step (~1e-3 s).
+// (Measured: the root agrees with the RK4 crossing to 5e-12 s at 1e-6 N and 1e-15 s at 1 N,
+// far inside the bound, which is a guarantee, not an estimate.)
+TEST(PlantRopeSlack, DipAndRecoveryInsideOneIntervalIsFoundAtTheRoot) {
+  const Params p;
+  const DipScenario d = dip_scenario();
+  for (double threshold : {PlantOptions{}.min_tension, 1.0}) {
+    SCOPED_TRACE(threshold);
+    const Crossing c = rk4_crossing(p, d, threshold);
+    // The oracle says: taut at both ends, below the threshold in between, rope 2 taut.
+    ASSERT_TRUE(c.found);
+    ASSERT_GT(rope_tension(p, d.x0, d.u, 0), threshold + 0.1);
+    const VectorX x_end = rk4_reference(p, d.x0, {d.u}, d.interval, 25000);
+    ASSERT_GT(rope_tension(p, x_end, d.u, 0), threshold + 0.1);
+    ASSERT_GT(c.min_other, threshold + 0.1);
+    ASSERT_GT(c.t, 0.01);
+    ASSERT_LT(c.t, d.interval - 0.01);
+
+    PlantOptions o;
+    o.min_tension = threshold;
+    CvodePlant plant(p, o);
+    expect_ok(plant.reset(0.0, d.x0));
+    const StepReport r = plant.advance(d.u, d.interval);
+    ASSERT_EQ(r.status, PlantStatus::kRopeSlack) << r.message;
+    EXPECT_EQ(r.index, 0);
+    EXPECT_NE(r.message.find("inside the control interval"), std::string::npos) << r.message;
+    EXPECT_EQ(plant.time(), r.t);  // the integration stopped at the root
+    const double xs = d.x0.cwiseAbs().maxCoeff();
+    const double dT = 20.0 * kGrowth * (o.rtol * xs + o.atol);
+    EXPECT_NEAR(r.t, c.t, dT / std::abs(c.slope)) << "slope " << c.slope << " N/s";
+    EXPECT_LT(max_abs_diff(plant.state(), c.x), kGrowth * (o.rtol * xs + o.atol));
+    EXPECT_NEAR(plant.tensions()(0), threshold, dT);
+    EXPECT_GT(plant.tensions()(1), threshold);
+    // Sticky until reset().
+    EXPECT_EQ(plant.advance(d.u, d.interval).status, PlantStatus::kRopeSlack);
+  }
+}
+
+// The same interval without the tension check: no root function, CVODE integrates through the
+// event to t + dt and agrees with RK4 there. This is what an end-of-interval check sees: a
+// taut rope.
+TEST(PlantRopeSlack, WithoutTheCheckTheIntervalRunsThrough) {
+  const Params p;
+  const DipScenario d = dip_scenario();
+  PlantOptions o;
+  o.check_tension = false;
+  CvodePlant plant(p, o);
+  expect_ok(plant.reset(0.0, d.x0));
+  expect_ok(plant.advance(d.u, d.interval));
+  EXPECT_NEAR(plant.time(), d.interval, 1e-15);
+  const VectorX x_end = rk4_reference(p, d.x0, {d.u}, d.interval, 25000);
+  const double xs = d.x0.cwiseAbs().maxCoeff();
+  EXPECT_LT(max_abs_diff(plant.state(), x_end), kGrowth * (o.rtol * xs + o.atol));
+  EXPECT_GT(plant.tensions()(0), PlantOptions{}.min_tension + 0.1);
 }
 
 TEST(PlantContract, IntegratorFailureCarriesCvodeReason) {

@@ -18,6 +18,7 @@
 #include <type_traits>
 #include <utility>
 
+#include "slungload/constants.hpp"
 #include "slungload/discrete.hpp"  // continuous_jacobians (Newton methods)
 
 namespace slungload::sim {
@@ -140,7 +141,7 @@ void validate_options(const PlantOptions& o) {
     bad_option("method", format("is not a Method enumerator (%d)", m));
   if (o.max_steps <= 0) bad_option("max_steps", format("must be > 0, got %ld", o.max_steps));
   if (!(std::isfinite(o.singular_margin_rad) && o.singular_margin_rad > 0.0 &&
-        o.singular_margin_rad < 0.5 * 3.14159265358979323846))
+        o.singular_margin_rad < 0.5 * kPi))
     bad_option("singular_margin_rad",
                format("must be in (0, pi/2) rad, got %g", o.singular_margin_rad));
   if (!(std::isfinite(o.min_tension) && o.min_tension >= 0.0))
@@ -222,10 +223,13 @@ struct CvodePlant::Impl {
   StepReport fail(PlantStatus s, int index, std::string msg);
   StepReport cvode_failure(int flag, const char* call);
   StepReport check_after_step();
+  StepReport check_tension_at_start();
+  StepReport slack_at_root();
   int accumulate_stats();  ///< CV_SUCCESS or the failing getter's flag
   void update_first_step_hint();
 
   static int rhs(sun::Real t, N_Vector yv, N_Vector ydot, void* data);
+  static int roots(sun::Real t, N_Vector yv, sun::Real* gout, void* data);
   static int jac(sun::Real t, N_Vector yv, N_Vector fy, SUNMatrix J, void* data, N_Vector,
                  N_Vector, N_Vector);
   static void on_message(void* user, int code, const char* where, const char* msg);
@@ -262,6 +266,27 @@ int CvodePlant::Impl::rhs(sun::Real /*t*/, N_Vector yv, N_Vector ydot, void* dat
   dynamics<double>(self->p, x, self->u, f);
   if (!f.allFinite()) return 1;
   Eigen::Map<VectorX>(N_VGetArrayPointer(ydot)) = f;
+  return 0;
+}
+
+// Root functions of the slack-rope event, g_k(t, x) = T_k(x, u) - min_tension (k = 1, 2),
+// with the tensions of model.hpp at the held input u:
+//   T_k = rho_k . (F_k - m_k g E3 - m_k xi_Q_ddot)   (accelerations_and_tensions)
+// CVODE evaluates g at the end of every step and, on a sign change, locates the zero by
+// its Illinois-modified secant iteration on the step's interpolating polynomial; only
+// decreasing crossings (taut -> slack) are reported (CVodeSetRootDirection, -1). A
+// non-finite state is an unrecoverable root-function failure (CV_RTFUNC_FAIL), which
+// cvode_failure() then names by the state check.
+int CvodePlant::Impl::roots(sun::Real /*t*/, N_Vector yv, sun::Real* gout, void* data) {
+  auto* self = static_cast<Impl*>(data);
+  const Eigen::Map<const VectorX> x(N_VGetArrayPointer(yv));
+  VectorQ q, qd, qdd;
+  Eigen::Vector2d T;
+  split_state<Eigen::Map<const VectorX>, double>(x, q, qd);
+  accelerations_and_tensions<double>(self->p, q, qd, self->u, qdd, T);
+  if (!T.allFinite()) return -1;
+  gout[0] = T(0) - self->o.min_tension;
+  gout[1] = T(1) - self->o.min_tension;
   return 0;
 }
 
@@ -308,6 +333,16 @@ void CvodePlant::Impl::setup() {
     nls.reset(check_handle(SUNNonlinSol_FixedPoint(y.get(), o.anderson_depth, ctx.get()),
                            "SUNNonlinSol_FixedPoint"));
     check_setup(CVodeSetNonlinearSolver(m, nls.get()), "CVodeSetNonlinearSolver", last_error);
+  }
+  if (o.check_tension) {
+    // The slack-rope event inside an interval (roots() above). CVodeReInit keeps the root
+    // functions and their directions.
+    check_setup(CVodeRootInit(m, kNumQuads, &Impl::roots), "CVodeRootInit", last_error);
+    int direction[kNumQuads] = {-1, -1};
+    check_setup(CVodeSetRootDirection(m, direction), "CVodeSetRootDirection", last_error);
+    // A tension exactly at min_tension at a restart is not a warning here: the interval's
+    // start is checked by check_tension_at_start().
+    check_setup(CVodeSetNoInactiveRootWarn(m), "CVodeSetNoInactiveRootWarn", last_error);
   }
 }
 
@@ -364,6 +399,46 @@ StepReport CvodePlant::Impl::check_after_step() {
   StepReport r;
   r.t = t;
   return r;
+}
+
+// The new input applies at the interval's start: the tensions jump with u (they depend on
+// the accelerations), so a command that unloads a rope does so at t, before any step. The
+// root functions only see sign changes after t, hence this check.
+StepReport CvodePlant::Impl::check_tension_at_start() {
+  StepReport r;
+  r.t = t;
+  if (!o.check_tension) return r;
+  VectorQ q, qd, qdd;
+  Eigen::Vector2d T;
+  split_state<VectorX, double>(x, q, qd);
+  accelerations_and_tensions<double>(p, q, qd, u, qdd, T);
+  for (int k = 0; k < kNumQuads; ++k)
+    if (!(T(k) > o.min_tension))
+      return fail(PlantStatus::kRopeSlack, k,
+                  format("rope %d tension %.6g N <= min_tension %.3g N at the start of the "
+                         "interval, with the new input (rope slack: the rigid-rope model no "
+                         "longer applies); nothing integrated",
+                         k + 1, T(k), o.min_tension));
+  return r;
+}
+
+// CVode returned CV_ROOT_RETURN: a rope tension fell to min_tension at t (< t + dt), where
+// the integration stopped; x is CVODE's interpolated state at t.
+StepReport CvodePlant::Impl::slack_at_root() {
+  int found[kNumQuads] = {0, 0};
+  const int flag = CVodeGetRootInfo(mem.get(), found);
+  if (flag < 0) return cvode_failure(flag, "CVodeGetRootInfo");
+  int k = 0;
+  while (k < kNumQuads - 1 && found[k] == 0) ++k;
+  VectorQ q, qd, qdd;
+  Eigen::Vector2d T;
+  split_state<VectorX, double>(x, q, qd);
+  accelerations_and_tensions<double>(p, q, qd, u, qdd, T);
+  return fail(PlantStatus::kRopeSlack, k,
+              format("rope %d tension fell to min_tension %.3g N inside the control interval "
+                     "(root of T - min_tension; T = %.6g N there; rope slack: the rigid-rope "
+                     "model no longer applies)",
+                     k + 1, o.min_tension, T(k)));
 }
 
 int CvodePlant::Impl::accumulate_stats() {
@@ -488,6 +563,11 @@ StepReport CvodePlant::advance(const VectorU& u, double dt) {
   const bool restart = d.need_restart || (u.array() != d.u.array()).any();
   d.u = u;
   d.last_error.clear();
+  if (restart) {
+    // An unchanged input continues a taut interval: only a new input can unload a rope at t.
+    const StepReport start = d.check_tension_at_start();
+    if (!start.ok()) return start;
+  }
   int flag = 0;
   if (restart) {
     flag = CVodeReInit(m, d.t, d.y.get());
@@ -507,10 +587,11 @@ StepReport CvodePlant::advance(const VectorU& u, double dt) {
   sun::Real tret = d.t;
   flag = CVode(m, tout, d.y.get(), &tret, CV_NORMAL);
   const int stats_flag = d.accumulate_stats();
-  d.t = tret;  // == tout on success (CVODE stops exactly at tstop)
+  d.t = tret;  // == tout on success (CVODE stops exactly at tstop); the root's time on a root
   if (flag < 0) return d.cvode_failure(flag, "CVode");
   if (stats_flag < 0) return d.cvode_failure(stats_flag, "CVodeGet* (statistics)");
   if (restart && d.o.first_step_hint) d.update_first_step_hint();
+  if (flag == CV_ROOT_RETURN) return d.slack_at_root();
   return d.check_after_step();
 }
 

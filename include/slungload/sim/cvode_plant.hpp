@@ -14,6 +14,17 @@
 //                                                      singular_margin_rad of +-90 deg)
 //   rope slack              -> kRopeSlack             (index k of the rope, tension <=
 //                                                      min_tension; model.hpp rope_tensions)
+// Rope slack inside an interval (check_tension on): the tensions are watched continuously,
+// not only at t + dt. CVODE's root finding (CVodeRootInit) carries the two root functions
+//   g_k(t) = T_k(x(t), u) - min_tension,   k = 1, 2   (u the held input)
+// evaluated once per integrator step; on a decreasing sign change CVODE locates the zero on
+// its interpolating polynomial and the integration stops there: advance() returns
+// kRopeSlack with t = the root's time (< t + dt), index = the rope, and time()/state() at
+// that root. A rope that dips below min_tension and recovers within one interval is thus
+// reported, where a check at t + dt alone would miss it. A new input is also checked at the
+// interval's start (the tensions jump with u): a command that unloads a rope at once is
+// reported at t with nothing integrated. Cost: one tension evaluation (~ one right-hand
+// side) per step; see the measurement below. With check_tension off no root function is set.
 // A failed advance leaves time()/state() where the integration stopped (for diagnosis) and
 // every later advance() returns the same status until reset(). A non-finite input or dt is
 // rejected before integrating and leaves the plant unchanged.
@@ -82,8 +93,9 @@ struct PlantOptions {
   /// Distance from beta_k, theta_k = +-90 deg at which the state counts as singular [rad],
   /// in (0, pi/2).
   double singular_margin_rad = kDefaultSingularMarginRad;
-  /// Report kRopeSlack when a rope tension is <= min_tension after an advance. Off for
-  /// pure ODE studies (free fall with the rotors off has zero tension).
+  /// Report kRopeSlack when a rope tension falls to min_tension: at the start of an interval
+  /// with a new input, inside it (CVODE root finding, the integration stops at the root) or
+  /// at its end. Off for pure ODE studies (free fall with the rotors off has zero tension).
   bool check_tension = true;
   /// Tension at or below which a rope counts as slack [N], finite, >= 0. The small positive
   /// default (~2e-7 of a quadrotor's weight) makes free fall, T = 0 up to round-off, slack.
@@ -108,7 +120,7 @@ enum class PlantStatus {
   kNonFiniteInput,          ///< u or dt (advance) or t0 (reset) is NaN/inf; nothing integrated
   kNonFiniteState,          ///< x0 (reset) or the integrated state is NaN/inf
   kIntegratorFailure,       ///< a SUNDIALS call failed (message: CVODE flag name and reason)
-  kRopeSlack,               ///< a rope tension <= min_tension after the advance
+  kRopeSlack,               ///< a rope tension fell to <= min_tension (t: when; index: rope)
   kSingularConfiguration,   ///< beta_k or theta_k within singular_margin_rad of +-90 deg
   kInvalidArgument,         ///< dt <= 0, or advance() before a successful reset()
 };
