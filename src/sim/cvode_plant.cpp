@@ -200,6 +200,10 @@ struct CvodePlant::Impl {
   bool failed = false;        ///< sticky failure until reset()
   StepReport failure;
   double h0_hint = 0.0;       ///< first step for the next restart (0: CVODE estimates)
+  /// Tensions at (t, x, u) from check_tension_at_start(), handed to CVODE's first root
+  /// evaluation of the interval (at t, the same point) instead of computing them twice.
+  Eigen::Vector2d start_tensions = Eigen::Vector2d::Zero();
+  bool start_tensions_valid = false;
   long failures_at_restart = 0;  ///< error-test + convergence failures before this interval
 
   Stats totals;
@@ -277,13 +281,20 @@ int CvodePlant::Impl::rhs(sun::Real /*t*/, N_Vector yv, N_Vector ydot, void* dat
 // decreasing crossings (taut -> slack) are reported (CVodeSetRootDirection, -1). A
 // non-finite state is an unrecoverable root-function failure (CV_RTFUNC_FAIL), which
 // cvode_failure() then names by the state check.
-int CvodePlant::Impl::roots(sun::Real /*t*/, N_Vector yv, sun::Real* gout, void* data) {
+int CvodePlant::Impl::roots(sun::Real t, N_Vector yv, sun::Real* gout, void* data) {
   auto* self = static_cast<Impl*>(data);
-  const Eigen::Map<const VectorX> x(N_VGetArrayPointer(yv));
-  VectorQ q, qd, qdd;
   Eigen::Vector2d T;
-  split_state<Eigen::Map<const VectorX>, double>(x, q, qd);
-  accelerations_and_tensions<double>(self->p, q, qd, self->u, qdd, T);
+  if (self->start_tensions_valid && t == self->t) {
+    // CVODE's first evaluation after CVodeReInit is at the interval's start, (t, x) with
+    // the same u: check_tension_at_start() has just computed exactly these tensions.
+    T = self->start_tensions;
+  } else {
+    const Eigen::Map<const VectorX> x(N_VGetArrayPointer(yv));
+    VectorQ q, qd, qdd;
+    split_state<Eigen::Map<const VectorX>, double>(x, q, qd);
+    accelerations_and_tensions<double>(self->p, q, qd, self->u, qdd, T);
+  }
+  self->start_tensions_valid = false;
   if (!T.allFinite()) return -1;
   gout[0] = T(0) - self->o.min_tension;
   gout[1] = T(1) - self->o.min_tension;
@@ -412,6 +423,8 @@ StepReport CvodePlant::Impl::check_tension_at_start() {
   Eigen::Vector2d T;
   split_state<VectorX, double>(x, q, qd);
   accelerations_and_tensions<double>(p, q, qd, u, qdd, T);
+  start_tensions = T;
+  start_tensions_valid = true;
   for (int k = 0; k < kNumQuads; ++k)
     if (!(T(k) > o.min_tension))
       return fail(PlantStatus::kRopeSlack, k,
@@ -495,6 +508,7 @@ StepReport CvodePlant::reset(double t0, const VectorX& x0) {
   d.failed = false;
   d.need_restart = true;
   d.h0_hint = 0.0;
+  d.start_tensions_valid = false;
   d.u.setConstant(std::numeric_limits<double>::quiet_NaN());
   if (!std::isfinite(t0)) {
     StepReport r;
