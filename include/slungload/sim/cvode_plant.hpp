@@ -23,8 +23,13 @@
 // that root. A rope that dips below min_tension and recovers within one interval is thus
 // reported, where a check at t + dt alone would miss it. A new input is also checked at the
 // interval's start (the tensions jump with u): a command that unloads a rope at once is
-// reported at t with nothing integrated. Cost: one tension evaluation (~ one right-hand
-// side) per step; see the measurement below. With check_tension off no root function is set.
+// reported at t with nothing integrated. With check_tension off no root function is set.
+// Cost: one tension evaluation (about one right-hand side) per CVODE step; the first one
+// of an interval reuses the start check's. Measured on the scenario below (callgrind, to be
+// independent of the load on the shared cores): 174 M -> 210 M instructions per simulated
+// second (+21 %; the root function is 13 % of the total, CVODE's root bookkeeping and the
+// start check the rest); steps, right-hand sides and the error are unchanged. The timings in
+// the table were taken before root finding was added: scale them by ~1.2.
 // A failed advance leaves time()/state() where the integration stopped (for diagnosis) and
 // every later advance() returns the same status until reset(). A non-finite input or dt is
 // rejected before integrating and leaves the plant unchanged.
