@@ -421,7 +421,7 @@ Setup make_setup(const std::string& config_path, double duration, double dt,
   VectorX x_given;
   if (!state_spec.empty()) x_given = parse_state(state_spec);
   s.trim = solve_trim_for(s.cfg);
-  s.reference = io::make_reference(s.cfg, config_path);
+  s.reference = io::make_reference(s.cfg);
   io::check_reference_start(*s.reference, s.cfg);
   s.x0 = state_spec.empty() ? VectorX(s.trim.x + offset) : x_given;
   const StateCheck sc = check_state(s.x0);

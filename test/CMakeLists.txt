@@ -10,7 +10,16 @@ function(slungload_add_gtest name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120)
 endfunction()
 
-# One fragment per area, each listing its suites.
+# One fragment per area, each listing its suites. SLUNGLOAD_PACKAGE_TESTS_ONLY (used by the
+# colcon build in CI, after the full suite has run) keeps only the packaging checks: the smoke
+# test, the parameter checks and the consumer project built against the install.
+option(SLUNGLOAD_PACKAGE_TESTS_ONLY "Build only the smoke, params and consumer tests" OFF)
+if(SLUNGLOAD_PACKAGE_TESTS_ONLY)
+  slungload_add_gtest(test_params SOURCES test_params.cpp)
+  include(${CMAKE_CURRENT_SOURCE_DIR}/consumer.cmake)
+  slungload_add_gtest(test_smoke SOURCES test_smoke.cpp)
+  return()
+endif()
 include(${CMAKE_CURRENT_SOURCE_DIR}/core.cmake)
 include(${CMAKE_CURRENT_SOURCE_DIR}/model.cmake)
 include(${CMAKE_CURRENT_SOURCE_DIR}/lqr.cmake)

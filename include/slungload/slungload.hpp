@@ -19,3 +19,5 @@
 #include "slungload/tracking.hpp"
 #include "slungload/hover.hpp"
 #include "slungload/discrete_plant.hpp"
+#include "slungload/reference_paths.hpp"
+#include "slungload/mpc.hpp"

@@ -4,6 +4,10 @@
 #include <filesystem>
 #include <sstream>
 
+#include "reference_csv.hpp"
+#include "slungload/constants.hpp"
+#include "slungload/reference_paths.hpp"
+
 namespace slungload::io {
 
 namespace {
@@ -23,13 +27,29 @@ void select_reference(ExperimentConfig& cfg, const std::string& value) {
   }
 }
 
-std::unique_ptr<PayloadReference> make_reference(const ExperimentConfig& cfg,
-                                                 const std::string& config_path) {
+std::unique_ptr<PayloadReference> make_reference(const ExperimentConfig& cfg) {
   const std::string& kind = cfg.reference.kind;
   if (kind == "spiral") return std::make_unique<SpiralReference>(cfg.spiral);
   if (kind == "hover") return std::make_unique<HoverReference>(trim_position(cfg));
-  throw ConfigError("reference.kind: '" + kind + "' is not available yet");
-  (void)config_path;
+  if (kind == "figure8") {
+    FigureEightSpec spec;
+    spec.peak_speed = cfg.figure8.peak_speed;
+    spec.peak_acceleration = cfg.figure8.peak_acceleration;
+    spec.heading = cfg.figure8.heading_deg * kDegToRad;
+    auto r = std::make_unique<FigureEightReference>(spec, trim_position(cfg));
+    if (!r->valid()) throw ConfigError("figure8: invalid peak_speed / peak_acceleration / heading_deg");
+    return r;
+  }
+  if (kind == "csv") {
+    if (cfg.reference.file.empty()) throw ConfigError("reference.file: required when reference.kind = \"csv\"");
+    try {
+      return std::make_unique<SplineReference>(read_reference_csv_file(cfg.reference.file));
+    } catch (const CsvError& e) {
+      throw CsvError(cfg.reference.file + ": " + e.message(), e.line(), e.column());
+    }
+  }
+  throw ConfigError("reference.kind: unknown value '" + kind +
+                    "' (spiral, hover, figure8 or csv)");
 }
 
 void check_reference_start(const PayloadReference& r, const ExperimentConfig& cfg) {

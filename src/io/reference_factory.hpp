@@ -18,10 +18,9 @@ namespace slungload::io {
 /// Applies a --reference value to the configuration (kind, and file for a CSV path).
 void select_reference(ExperimentConfig& cfg, const std::string& value);
 
-/// Builds the configured reference. config_path: the config file (relative CSV paths in it
-/// are relative to its folder), empty when none. Throws ConfigError / CsvError.
-std::unique_ptr<PayloadReference> make_reference(const ExperimentConfig& cfg,
-                                                 const std::string& config_path);
+/// Builds the configured reference (load_config has already resolved a relative
+/// reference.file against the config's folder). Throws ConfigError / CsvError.
+std::unique_ptr<PayloadReference> make_reference(const ExperimentConfig& cfg);
 
 /// Throws ConfigError unless the reference starts (t = 0) at trim.payload_position (1e-9 m).
 void check_reference_start(const PayloadReference& r, const ExperimentConfig& cfg);
