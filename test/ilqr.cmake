@@ -16,3 +16,11 @@ if(SLUNGLOAD_WITH_IPOPT)
   slungload_add_gtest(test_ilqr_ipopt SOURCES ${CMAKE_CURRENT_LIST_DIR}/test_ilqr_ipopt.cpp
     LIBS PkgConfig::IPOPT)
 endif()
+
+# the truth of the iLQR's statuses on small models: exact symmetry of P, the clamped
+# expected decrease against the exact LQ change, convergence beside a small feedforward,
+# regularisation on a nonconvex and a badly scaled problem, the linearisation cache
+slungload_add_gtest(test_ilqr_truth SOURCES ${CMAKE_CURRENT_LIST_DIR}/test_ilqr_truth.cpp)
+# the slung load: the LQR warm start from an offset, the DARE terminal weight, the compact
+# linearisation cache against the uncached path
+slungload_add_gtest(test_ilqr_spiral SOURCES ${CMAKE_CURRENT_LIST_DIR}/test_ilqr_spiral.cpp)

@@ -164,6 +164,28 @@ class SlungLoadDiscrete {
       linearize_rk4(x, u, x_next, A, B);
       return;
     }
+    LinearizationCache c;
+    linearize_to_cache(x, u, x_next, c);
+    linearization_from_cache(c, A, B);
+  }
+
+  // ---- optional part of the contract: a compact linearisation cache ----------------------
+  // A solver that keeps the linearisation of a whole trajectory (ilqr.hpp) stores, per knot,
+  // a model-defined LinearizationCache instead of A and B when the model provides these
+  // three members (and linearization_cacheable() is true), and rebuilds A, B from it:
+  //   linearize(x, u, x+, A, B)  ==  linearize_to_cache(x, u, x+, c); linearization_from_cache(c, A, B)
+  // bit for bit. For the semi-implicit Euler step the Jacobian is determined by the 13 x 28
+  // acceleration Jacobian J = [Aq(:, 3..12)  Av(:, 3..12)  Bu] (the xi_P columns are zero):
+  // 2,912 B per knot against 7,072 B for A and B. The RK4 step has no such structure
+  // (linearization_cacheable() is false: the solver then stores A and B or relinearises).
+  struct LinearizationCache {
+    Eigen::Matrix<double, kNq, kNumAccelInputs> J;
+  };
+  bool linearization_cacheable() const { return method_ == DiscreteMethod::kSemiImplicitEuler; }
+
+  /// x_next of the semi-implicit Euler step and its acceleration Jacobian into c.
+  void linearize_to_cache(const VectorX& x, const VectorU& u, VectorX& x_next,
+                          LinearizationCache& c) const {
     const double h = dt_;
     VectorQ q, qd, qdd;
     split_state<VectorX, double>(x, q, qd);
@@ -174,15 +196,30 @@ class SlungLoadDiscrete {
       const double qd_next = qd(i) + h * qdd(i);
       x_next(x_vel(i)) = qd_next;
       x_next(x_pos(i)) = q(i) + h * qd_next;
+    }
+    c.J.leftCols<kNq - 3>() = Aq.rightCols<kNq - 3>();
+    c.J.middleCols<kNq - 3>(kNq - 3) = Av.rightCols<kNq - 3>();
+    c.J.rightCols<kNu>() = Bu;
+  }
+
+  /// A, B of the semi-implicit Euler step from the acceleration Jacobian (see the top):
+  ///   dqd+/dq = h Aq, dqd+/dqd = I + h Av, dq+/dq = I + h^2 Aq, dq+/dqd = h (I + h Av),
+  ///   dqd+/du = h Bu, dq+/du = h^2 Bu.
+  void linearization_from_cache(const LinearizationCache& c, MatrixXX& A, MatrixXU& B) const {
+    const double h = dt_;
+    constexpr int kR = kNq - 3;  // columns 3..12 of Aq and Av
+    for (int i = 0; i < kNq; ++i) {
       for (int j = 0; j < kNq; ++j) {
         const double id = (i == j) ? 1.0 : 0.0;
-        A(x_vel(i), x_pos(j)) = h * Aq(i, j);
-        A(x_vel(i), x_vel(j)) = id + h * Av(i, j);
-        A(x_pos(i), x_pos(j)) = id + h * h * Aq(i, j);
-        A(x_pos(i), x_vel(j)) = h * (id + h * Av(i, j));
+        const double aq = j >= 3 ? c.J(i, j - 3) : 0.0;
+        const double av = j >= 3 ? c.J(i, kR + j - 3) : 0.0;
+        A(x_vel(i), x_pos(j)) = h * aq;
+        A(x_vel(i), x_vel(j)) = id + h * av;
+        A(x_pos(i), x_pos(j)) = id + h * h * aq;
+        A(x_pos(i), x_vel(j)) = h * (id + h * av);
       }
-      B.row(x_vel(i)) = h * Bu.row(i);
-      B.row(x_pos(i)) = (h * h) * Bu.row(i);
+      B.row(x_vel(i)) = h * c.J.row(i).tail<kNu>();
+      B.row(x_pos(i)) = (h * h) * c.J.row(i).tail<kNu>();
     }
   }
 

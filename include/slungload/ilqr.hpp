@@ -10,19 +10,25 @@
 //
 // One iteration:
 //  1. Backward pass, t = N-1 .. 0, starting from V_N = 1/2 e^T Qf e (P = Qf, p = Qf e_N):
-//       (A_t, B_t) = D.linearize(x_t, u_t)       (n x n, n x m; recomputed, never stored)
+//       (A_t, B_t) = D.linearize(x_t, u_t)       (n x n, n x m), once per trajectory: with
+//                    cache_linearization the backward pass keeps the model's compact cache
+//                    (D::LinearizationCache, discrete.hpp) or A_t, B_t, so a pass redone after
+//                    a rejected line search or a larger mu does not linearise again
 //       Q-function by riccati_q_function with lxx = Q, lux = 0, luu = R, lx = Q e_t, lu = R du_t
-//       bounded:   k_t = argmin 1/2 k^T (Quu + mu I) k + Qu^T k  s.t. u_min - u_t <= k <= u_max - u_t
-//                  (box_qp, warm-started from the previous k_t); K_t = -(Quu + mu I)_ff^-1 Qux_f
+//       regularised Hessians (IlqrRegularization, ilqr_types.hpp), with s the scale:
+//         control: Huu = Quu + mu s I,  Hux = Qux          s = max(1, max_i |Quu_ii|)
+//         state:   Huu = Quu + mu s B^T B, Hux = Qux + mu s B^T A   (P+ + mu s I, Tassa 2012 eq. 10)
+//                                                          s = max(1, max_i |P+_ii|)
+//       bounded:   k_t = argmin 1/2 k^T Huu k + Qu^T k  s.t. u_min - u_t <= k <= u_max - u_t
+//                  (box_qp, warm-started from the previous k_t); K_t = -Huu_ff^-1 Hux_f
 //                  on the free rows, 0 on the clamped rows (Tassa et al. 2014)
-//       unbounded: K_t, k_t from riccati_gains (LLT of Quu + mu I)
+//       unbounded: K_t = -Huu^-1 Hux, k_t = -Huu^-1 Qu (LLT)
 //       V_t by riccati_value (exact for the clamped policy, with the unregularised Quu)
-//       expected change of the LQ model under du = K dx + alpha k, with p = p0 + p1 split into
-//       the nominal's closed-loop costate p0 (p0_t = lx + A^T p0_{t+1} + K^T Qu0, Qu0 = lu + B^T p0_{t+1})
-//       and the k-driven rest p1:
-//         dJ(alpha) = alpha sum_t k^T Qu0 + alpha^2 sum_t [k^T (Qu - Qu0) + 1/2 k^T Quu k]
-//       (Tassa's alpha sum k^T Qu + alpha^2/2 sum k^T Quu k is the special case p1 = 0, which
-//       holds only for unclamped, unregularised gains; with clamped rows it gets the slope wrong)
+//       expected change of the LQ model under du = K dx + alpha k by riccati_expected_change
+//       (riccati.hpp): dJ(alpha) = alpha d1 + alpha^2 d2, exact for clamped and regularised
+//       gains. A pass whose -dJ(1) is negative beyond round-off (the LQ model predicts an
+//       increase) is treated as failed: mu is raised and the pass redone; at mu_max the solve
+//       ends with kPredictedIncrease.
 //     With bounds, the first `unconstrained_warmup` iterations use riccati_gains instead of the
 //     box QP (see IlqrOptions).
 //  2. Forward pass with feedback, alpha = 1, beta, beta^2, ...:
@@ -32,14 +38,19 @@
 //       raise:  dmu = max(dmu f, f),   mu = max(mu dmu, mu_min)     (Quu not PD or no step accepted)
 //       lower:  dmu = min(dmu / f, 1/f), mu = mu dmu, 0 below mu_min (after an accepted step)
 //  Converged when, after a backward pass, any of: the relative feedforward
-//  max_t ||k_t||_inf / (1 + ||u_t||_inf) <= feedforward_tolerance (and mu <= convergence_mu_max);
-//  the expected decrease -dJ(1) <= cost_tolerance |J|; or the previous accepted step decreased J by
-//  less than cost_tolerance |J|. Every exit therefore leaves gains K_t from a backward pass at
-//  the returned trajectory (x*, u*), except kIterationLimit with refresh_gains = false.
+//  ff = max_t ||k_t||_inf / (1 + ||u_t||_inf) <= feedforward_tolerance (and mu <= convergence_mu_max);
+//  |dJ(1)| <= cost_tolerance |J|; or the previous step was a full step (alpha = 1) that
+//  decreased J by less than cost_tolerance |J|. The last two count only with
+//  ff <= converged_feedforward_max, so a converged status always stands beside a small
+//  feedforward (IlqrSolveStats::final_feedforward_norm). Every exit leaves gains K_t from a
+//  backward pass at the returned trajectory (x*, u*), except kIterationLimit with
+//  refresh_gains = false.
 //
 // Storage: allocated once by the constructor or reserve(N); solve() performs no heap
 // allocation, throws nothing and does no I/O. Per knot: x, x_trial, xref (n each), u, u_trial,
-// uref, k (m each), K (m x n): bytes_per_knot() = 8 (3n + 4m + mn) = 2544 B for n = 26, m = 8.
+// uref, k (m each), K (m x n): bytes_per_knot() = 8 (3n + 4m + mn) = 2544 B for n = 26, m = 8;
+// plus, with cache_linearization, cache_bytes_per_knot(): the model's LinearizationCache
+// (2912 B for the semi-implicit Euler slung load) or A and B (8 n (n + m) = 7072 B).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -52,107 +63,27 @@
 #include <Eigen/Core>
 
 #include "slungload/box_qp.hpp"
+#include "slungload/ilqr_types.hpp"
 #include "slungload/riccati.hpp"
 
 namespace slungload {
 
-enum class IlqrStatus {
-  kConverged = 0,        ///< a convergence test passed
-  kIterationLimit,       ///< max_iterations forward passes without convergence
-  kNoDescent,            ///< no step accepted even with mu = mu_max
-  kBackwardPassFailed,   ///< Quu + mu I not PD (or box QP failed) even with mu = mu_max
-  kNonFinite,            ///< NaN/inf in x0, in the initial rollout or in the backward pass
-  kNotReserved,          ///< no horizon reserved (reserve(N) with N >= 1 first)
-  kInvalidInput,         ///< invalid weights / bounds / options
-  kAborted,              ///< the progress callback asked to stop
-  kNotSolved,            ///< solve() has not run yet
+namespace detail {
+/// Whether a model of the linearisation contract offers the compact cache (discrete.hpp).
+template <class M, class = void>
+struct HasLinearizationCache : std::false_type {};
+template <class M>
+struct HasLinearizationCache<M, std::void_t<typename M::LinearizationCache>> : std::true_type {};
+struct NoLinearizationCache {};
+template <class M, bool = HasLinearizationCache<M>::value>
+struct LinearizationCacheOf {
+  using type = NoLinearizationCache;
 };
-
-inline const char* to_string(IlqrStatus s) {
-  switch (s) {
-    case IlqrStatus::kConverged: return "converged";
-    case IlqrStatus::kIterationLimit: return "iteration limit";
-    case IlqrStatus::kNoDescent: return "no descent (line search failed at maximal regularisation)";
-    case IlqrStatus::kBackwardPassFailed: return "backward pass failed at maximal regularisation";
-    case IlqrStatus::kNonFinite: return "non-finite value";
-    case IlqrStatus::kNotReserved: return "horizon not reserved";
-    case IlqrStatus::kInvalidInput: return "invalid input";
-    case IlqrStatus::kAborted: return "aborted by the progress callback";
-    case IlqrStatus::kNotSolved: return "not solved";
-  }
-  return "unknown";
-}
-
-/// Which convergence test ended the solve.
-enum class IlqrConvergence { kNone = 0, kFeedforward, kExpectedDecrease, kCostDecrease };
-
-inline const char* to_string(IlqrConvergence c) {
-  switch (c) {
-    case IlqrConvergence::kNone: return "none";
-    case IlqrConvergence::kFeedforward: return "feedforward norm";
-    case IlqrConvergence::kExpectedDecrease: return "expected decrease";
-    case IlqrConvergence::kCostDecrease: return "relative cost decrease";
-  }
-  return "unknown";
-}
-
-struct IlqrOptions {
-  int max_iterations = 50;               ///< forward passes (each after one backward pass)
-  double cost_tolerance = 1e-9;          ///< relative cost decrease / expected decrease
-  double feedforward_tolerance = 1e-7;   ///< max_t ||k_t||_inf / (1 + ||u_t||_inf)
-  double convergence_mu_max = 1e-6;      ///< feedforward test only when mu <= this
-  // Levenberg-Marquardt regularisation of Quu (same units as Quu).
-  double mu_init = 0.0;
-  double mu_min = 1e-8;
-  double mu_max = 1e10;
-  double mu_factor = 1.6;
-  // Backtracking line search: alpha = 1, ls_factor, ls_factor^2, ... (max_line_search trials).
-  int max_line_search = 10;
-  double ls_factor = 0.5;
-  double armijo = 0.1;                   ///< accept when actual >= armijo * expected decrease
-  /// After kIterationLimit, run one more backward pass so K_t belongs to (x*, u*).
-  bool refresh_gains = true;
-  /// With bounds: the first `unconstrained_warmup` iterations compute K, k without the bounds
-  /// (riccati_gains, full feedback) and only clamp u in the forward pass. Far from the optimum
-  /// the box QP clamps most inputs and zeroes their feedback rows; long rollouts of an
-  /// open-loop unstable plant then diverge for all but tiny alpha. One unconstrained pass brings
-  /// the trajectory near the reference, after which the box QP takes over.
-  int unconstrained_warmup = 1;
-  BoxQpOptions<double> box_qp{};
+template <class M>
+struct LinearizationCacheOf<M, true> {
+  using type = typename M::LinearizationCache;
 };
-
-/// One backward pass (plus its line search), recorded after it ends.
-struct IlqrIterationStats {
-  int iteration = 0;                 ///< 0-based
-  double cost = 0.0;                 ///< J after the iteration
-  double cost_decrease = 0.0;        ///< J before - J after (0 when rejected)
-  double expected_decrease = 0.0;    ///< -dJ(alpha) of the accepted (or last tried) alpha
-  double alpha = 0.0;                ///< accepted step, 0 when none (or no forward pass)
-  double mu = 0.0;                   ///< regularisation of the successful backward pass
-  double feedforward_norm = 0.0;     ///< max_t ||k_t||_inf / (1 + ||u_t||_inf)
-  int line_search_trials = 0;        ///< forward rollouts
-  int backward_restarts = 0;         ///< backward passes that failed and were redone
-  int clamped_inputs = 0;            ///< sum over knots of clamped entries in the box QP
-  bool accepted = false;
-  double backward_time_s = 0.0;
-  double forward_time_s = 0.0;
-  double time_s = 0.0;               ///< whole iteration
-};
-
-struct IlqrSolveStats {
-  IlqrStatus status = IlqrStatus::kNotSolved;
-  IlqrConvergence convergence = IlqrConvergence::kNone;
-  int iterations = 0;                ///< recorded iterations (entries of iteration())
-  int backward_passes = 0;           ///< including restarts and the final gain refresh
-  int rollouts = 0;                  ///< forward rollouts including the initial one
-  double initial_cost = 0.0;
-  double final_cost = 0.0;
-  double solve_time_s = 0.0;
-};
-
-/// Progress callback: called after every iteration from inside solve() (no allocation on
-/// the solver's side). Return false to stop the solve with IlqrStatus::kAborted.
-using IlqrProgressCallback = bool (*)(const IlqrIterationStats& stats, void* user_data);
+}  // namespace detail
 
 template <class Model>
 class Ilqr {
@@ -169,6 +100,11 @@ class Ilqr {
   static_assert(std::is_same<typename Model::InputVec, InputVec>::value, "InputVec: m x 1 double");
   static_assert(std::is_same<typename Model::StateMat, StateMat>::value, "StateMat: n x n double");
   static_assert(std::is_same<typename Model::InputMat, InputMat>::value, "InputMat: n x m double");
+  static constexpr bool kHasCompactCache = detail::HasLinearizationCache<Model>::value;
+  using CompactCache = typename detail::LinearizationCacheOf<Model>::type;
+
+  /// How the linearisation along the trajectory is kept between backward passes.
+  enum class CacheMode { kNone = 0, kCompact, kFull };
 
   /// Bytes of per-knot storage (x, x_trial, xref, u, u_trial, uref, k, K).
   static constexpr std::size_t bytes_per_knot() {
@@ -198,6 +134,7 @@ class Ilqr {
   /// references, controls and gains to zero. Returns false (and empties the arrays) for N < 1.
   bool reserve(int N) {
     horizon_ = N > 0 ? N : 0;
+    cached_from_ = horizon_;
     const std::size_t ns = static_cast<std::size_t>(horizon_ + (horizon_ > 0 ? 1 : 0));
     const std::size_t nu = static_cast<std::size_t>(horizon_);
     x_.assign(ns, StateVec::Zero());
@@ -208,18 +145,28 @@ class Ilqr {
     uref_.assign(nu, InputVec::Zero());
     k_.assign(nu, InputVec::Zero());
     K_.assign(nu, GainMat::Zero());
+    allocate_cache();
     cost_ = 0.0;
     stats_ = IlqrSolveStats{};
     return horizon_ > 0;
   }
 
   int horizon() const { return horizon_; }
-  /// Bytes held by the per-knot arrays.
+  /// Bytes held by the per-knot arrays (including the linearisation cache).
   std::size_t memory_bytes() const {
     return (x_.capacity() + x_trial_.capacity() + xref_.capacity()) * sizeof(StateVec) +
            (u_.capacity() + u_trial_.capacity() + uref_.capacity() + k_.capacity()) *
                sizeof(InputVec) +
-           K_.capacity() * sizeof(GainMat);
+           K_.capacity() * sizeof(GainMat) + compact_cache_.capacity() * sizeof(CompactCache) +
+           A_cache_.capacity() * sizeof(StateMat) + B_cache_.capacity() * sizeof(InputMat);
+  }
+  /// The cache in use (decided by reserve() / set_options() from the options and the model).
+  CacheMode cache_mode() const { return cache_mode_; }
+  /// Bytes of linearisation cache per knot in the current mode.
+  std::size_t cache_bytes_per_knot() const {
+    return cache_mode_ == CacheMode::kCompact ? sizeof(CompactCache)
+           : cache_mode_ == CacheMode::kFull  ? sizeof(StateMat) + sizeof(InputMat)
+                                              : 0;
   }
 
   /// Options (resizes the iteration log if max_iterations grew). Returns false (and keeps
@@ -230,6 +177,7 @@ class Ilqr {
     options_ = o;
     options_valid_ = true;
     reserve_stats();
+    allocate_cache();
     return true;
   }
   const IlqrOptions& options() const { return options_; }
@@ -299,9 +247,13 @@ class Ilqr {
   bool set_control(int t, const InputVec& u) {
     if (t < 0 || t >= horizon_) return false;
     u_[idx(t)] = u;
+    cached_from_ = horizon_;
     return true;
   }
-  void set_controls(const InputVec& u) { std::fill(u_.begin(), u_.end(), u); }
+  void set_controls(const InputVec& u) {
+    std::fill(u_.begin(), u_.end(), u);
+    cached_from_ = horizon_;
+  }
 
   /// Progress callback (function pointer + user pointer: nothing to allocate).
   void set_progress_callback(IlqrProgressCallback cb, void* user_data = nullptr) {
@@ -324,6 +276,7 @@ class Ilqr {
     x0_ = x0;
     for (int t = 0; t < horizon_; ++t) clamp_input(u_[idx(t)]);
     cost_ = rollout_open_loop();
+    cached_from_ = horizon_;
     ++stats_.rollouts;
     stats_.initial_cost = cost_;
     if (!std::isfinite(cost_)) return finish(IlqrStatus::kNonFinite, t_solve);
@@ -337,33 +290,51 @@ class Ilqr {
       it.iteration = iter;
       const Clock::time_point t_iter = Clock::now();
       // 1. backward pass, restarted with a larger mu until it succeeds
+      // A predicted change -dJ(1) below -floor is an increase predicted by the LQ model (floor:
+      // the round-off of J itself, or the cost tolerance if larger).
+      const double increase_floor =
+          std::max(options_.cost_tolerance, 64.0 * std::numeric_limits<double>::epsilon()) *
+          std::abs(cost_);
       BackwardResult bw;
+      double expected_full = 0.0;
+      const long lin_before = stats_.linearizations;
       for (;;) {
         ++stats_.backward_passes;
         bw = backward_pass(mu, iter < options_.unconstrained_warmup);
-        if (bw.ok) break;
+        bool predicted_increase = false;
+        if (bw.ok) {
+          expected_full = -(bw.dV1 + bw.dV2);
+          if (expected_full >= -increase_floor) break;
+          predicted_increase = true;
+        }
         if (bw.non_finite) return finish(IlqrStatus::kNonFinite, t_solve);
         ++it.backward_restarts;
         increase_mu(mu, dmu);
-        if (mu > options_.mu_max) return finish(IlqrStatus::kBackwardPassFailed, t_solve);
+        if (mu > options_.mu_max)
+          return finish(predicted_increase ? IlqrStatus::kPredictedIncrease
+                                           : IlqrStatus::kBackwardPassFailed,
+                        t_solve);
       }
       stepped = false;
+      stats_.final_feedforward_norm = bw.feedforward_norm;
+      stats_.final_mu = mu;
       const Clock::time_point t_bw = Clock::now();
+      it.linearizations = static_cast<int>(stats_.linearizations - lin_before);
       it.backward_time_s = seconds(t_iter, t_bw);
       it.mu = mu;
       it.feedforward_norm = bw.feedforward_norm;
       it.clamped_inputs = bw.clamped;
       it.cost = cost_;
-      const double expected_full = -(bw.dV1 + bw.dV2);
       it.expected_decrease = expected_full;
       // 2. convergence tests on the fresh backward pass
+      const bool small_step = bw.feedforward_norm <= options_.converged_feedforward_max;
       IlqrConvergence conv = IlqrConvergence::kNone;
-      if (cost_converged)
+      if (cost_converged && small_step)
         conv = IlqrConvergence::kCostDecrease;
       else if (bw.feedforward_norm <= options_.feedforward_tolerance &&
                mu <= options_.convergence_mu_max)
         conv = IlqrConvergence::kFeedforward;
-      else if (expected_full <= options_.cost_tolerance * std::abs(cost_))
+      else if (std::abs(expected_full) <= options_.cost_tolerance * std::abs(cost_) && small_step)
         conv = IlqrConvergence::kExpectedDecrease;
       if (conv != IlqrConvergence::kNone) {
         stats_.convergence = conv;
@@ -391,8 +362,10 @@ class Ilqr {
           it.accepted = true;
           it.alpha = alpha;
           it.cost_decrease = actual;
-          cost_converged = actual < options_.cost_tolerance * std::abs(cost_);
+          // only a full step says the model has nothing left to give
+          cost_converged = ls == 0 && actual < options_.cost_tolerance * std::abs(cost_);
           cost_ = J_trial;
+          cached_from_ = horizon_;  // new trajectory: its linearisation is not cached yet
           stepped = true;
           break;
         }
@@ -424,6 +397,7 @@ class Ilqr {
     x0_ = x0;
     for (int t = 0; t < horizon_; ++t) clamp_input(u_[idx(t)]);
     cost_ = horizon_ > 0 ? rollout_open_loop() : 0.0;
+    cached_from_ = horizon_;
     return cost_;
   }
   bool compute_gains(double mu = 0.0, bool unconstrained = false) {
@@ -572,6 +546,69 @@ class Ilqr {
     return J;
   }
 
+  /// (Re)allocates the linearisation cache for the current horizon, options and model.
+  void allocate_cache() {
+    CacheMode mode = CacheMode::kNone;
+    if (options_.cache_linearization && horizon_ > 0)
+      mode = model_compact_cacheable() ? CacheMode::kCompact : CacheMode::kFull;
+    const std::size_t nu = static_cast<std::size_t>(horizon_);
+    if (mode != cache_mode_ || (mode == CacheMode::kCompact && compact_cache_.size() != nu) ||
+        (mode == CacheMode::kFull && A_cache_.size() != nu)) {
+      AlignedVector<CompactCache>().swap(compact_cache_);
+      AlignedVector<StateMat>().swap(A_cache_);
+      AlignedVector<InputMat>().swap(B_cache_);
+      if (mode == CacheMode::kCompact) compact_cache_.resize(nu);
+      if (mode == CacheMode::kFull) {
+        A_cache_.resize(nu);
+        B_cache_.resize(nu);
+      }
+      cache_mode_ = mode;
+    }
+    cached_from_ = horizon_;
+  }
+
+  bool model_compact_cacheable() const {
+    if constexpr (kHasCompactCache) {
+      return model_.linearization_cacheable();
+    } else {
+      return false;
+    }
+  }
+
+  /// A_, B_ at knot i of the current trajectory: from the cache when knot i was linearised
+  /// since the trajectory last changed (i >= cached_from_), else by the model (and cached).
+  void linearize_knot(std::size_t i) {
+    const bool cached = static_cast<int>(i) >= cached_from_;
+    if constexpr (kHasCompactCache) {
+      if (cache_mode_ == CacheMode::kCompact) {
+        if (!cached) {
+          model_.linearize_to_cache(x_[i], u_[i], x_next_, compact_cache_[i]);
+          ++stats_.linearizations;
+        }
+        model_.linearization_from_cache(compact_cache_[i], A_, B_);
+        return;
+      }
+    }
+    if (cache_mode_ == CacheMode::kFull) {
+      if (!cached) {
+        model_.linearize(x_[i], u_[i], x_next_, A_cache_[i], B_cache_[i]);
+        ++stats_.linearizations;
+      }
+      A_ = A_cache_[i];
+      B_ = B_cache_[i];
+      return;
+    }
+    model_.linearize(x_[i], u_[i], x_next_, A_, B_);
+    ++stats_.linearizations;
+  }
+
+  /// Regularisation scale s (see IlqrRegularization): max(floor, max_i |M_ii|) or 1.
+  template <typename Derived>
+  double regularization_scale(const Eigen::MatrixBase<Derived>& M) const {
+    if (!options_.scale_regularization) return 1.0;
+    return std::max(options_.regularization_scale_floor, M.diagonal().cwiseAbs().maxCoeff());
+  }
+
   /// Backward pass at the current (x_, u_) with regularisation mu; fills K_, k_.
   BackwardResult backward_pass(double mu, bool unconstrained_pass) {
     BackwardResult r;
@@ -584,9 +621,11 @@ class Ilqr {
       p_.noalias() = Qf_ * e_;
     p0_ = p_;
     const bool use_box = bounded_ && !unconstrained_pass;
+    const bool state_reg = options_.regularization == IlqrRegularization::kState;
     for (int t = horizon_ - 1; t >= 0; --t) {
       const std::size_t i = idx(t);
-      model_.linearize(x_[i], u_[i], x_next_, A_, B_);
+      linearize_knot(i);
+      if (t < cached_from_ && cache_mode_ != CacheMode::kNone) cached_from_ = t;
       e_ = x_[i] - xref_[i];
       du_ = u_[i] - uref_[i];
       if (diagonal_weights_) {
@@ -596,10 +635,21 @@ class Ilqr {
         lx_.noalias() = Q_.lazyProduct(e_);
         lu_.noalias() = R_.lazyProduct(du_);
       }
+      // regularisation of P+ (state) needs P+ before the Q-function consumes it
+      const double mu_s = state_reg ? mu * regularization_scale(P_) : 0.0;
       riccati_q_function<kN, kM, double>(A_, B_, P_, p_, Q_, lux_zero_, R_, lx_, lu_, qf_, ws_);
+      // regularised Hessians Huu_, Hux_ for the gains (Tassa 2012; see ilqr_types.hpp)
+      Huu_ = qf_.Quu;
+      Hux_ = qf_.Qux;
+      if (state_reg) {
+        if (mu_s > 0.0) {  // B^T (mu s I) B and B^T (mu s I) A
+          Huu_.noalias() += mu_s * (B_.transpose() * B_);
+          Hux_.noalias() += mu_s * (B_.transpose() * A_);
+        }
+      } else {
+        Huu_.diagonal().array() += mu * regularization_scale(qf_.Quu);
+      }
       if (use_box) {
-        Huu_ = qf_.Quu;
-        Huu_.diagonal().array() += mu;
         lo_ = u_min_ - u_[i];
         hi_ = u_max_ - u_[i];
         const BoxQpStatus s = box_qp<kM, double>(Huu_, qf_.Qu, lo_, hi_, k_[i], options_.box_qp, qp_);
@@ -608,29 +658,22 @@ class Ilqr {
           return r;
         }
         k_[i] = qp_.x;
-        qp_.solve_free(qf_.Qux, K_[i]);
+        qp_.solve_free(Hux_, K_[i]);
         K_[i] = -K_[i];
         r.clamped += kM - qp_.num_free;
       } else {
-        const RiccatiStatus s = riccati_gains<kN, kM, double>(qf_, mu, K_[i], k_[i], ws_);
+        qreg_.Quu = Huu_;
+        qreg_.Qux = Hux_;
+        qreg_.Qu = qf_.Qu;
+        const RiccatiStatus s = riccati_gains<kN, kM, double>(qreg_, 0.0, K_[i], k_[i], ws_);
         if (s != RiccatiStatus::kOk) {
           r.non_finite = (s == RiccatiStatus::kNonFinite) || !qf_.Quu.allFinite();
           return r;
         }
       }
-      // Expected change of the LQ model under du = K dx + alpha k (exact also for clamped K):
-      // split the value gradient p = p0 + p1, p0 = costate of the nominal under the feedback K,
-      // p1 = the part driven by k (zero for unconstrained, unregularised gains).
-      //   dJ(alpha) = alpha sum k^T Qu0 + alpha^2 sum [k^T (Qu - Qu0) + 1/2 k^T Quu k]
-      //   Qu0 = lu + B^T p0+,  p0 = lx + A^T p0+ + K^T Qu0
-      Qu0_ = lu_;
-      Qu0_.noalias() += B_.transpose().lazyProduct(p0_);
-      Qx0_ = lx_;
-      Qx0_.noalias() += A_.transpose().lazyProduct(p0_);
-      p0_ = Qx0_;
-      p0_.noalias() += K_[i].transpose().lazyProduct(Qu0_);
-      r.dV1 += k_[i].dot(Qu0_);
-      r.dV2 += k_[i].dot(qf_.Qu - Qu0_) + 0.5 * k_[i].dot(qf_.Quu * k_[i]);
+      // expected change of the LQ model under du = K dx + alpha k (riccati.hpp)
+      riccati_expected_change<kN, kM, double>(A_, B_, lx_, lu_, qf_, K_[i], k_[i], p0_, r.dV1,
+                                              r.dV2);
       riccati_value<kN, kM, double>(qf_, K_[i], k_[i], P_, p_);
       const double ff = k_[i].template lpNorm<Eigen::Infinity>() /
                         (1.0 + u_[i].template lpNorm<Eigen::Infinity>());
@@ -664,15 +707,22 @@ class Ilqr {
   AlignedVector<StateVec> x_, x_trial_, xref_;
   AlignedVector<InputVec> u_, u_trial_, uref_, k_;
   AlignedVector<GainMat> K_;
+  // linearisation cache: knots t >= cached_from_ of the current trajectory are cached
+  CacheMode cache_mode_ = CacheMode::kNone;
+  AlignedVector<CompactCache> compact_cache_;
+  AlignedVector<StateMat> A_cache_;
+  AlignedVector<InputMat> B_cache_;
+  int cached_from_ = 0;
   StateVec x0_;
   double cost_ = 0.0;
   // backward-pass workspace
   StateMat A_, P_;
   InputMat B_;
-  StateVec x_next_, e_, lx_, p_, p0_, Qx0_;
-  InputVec du_, lu_, lo_, hi_, Qu0_;
+  StateVec x_next_, e_, lx_, p_, p0_;
+  InputVec du_, lu_, lo_, hi_;
   InputWeight Huu_;
-  QFunction<kN, kM, double> qf_;
+  GainMat Hux_;
+  QFunction<kN, kM, double> qf_, qreg_;
   RiccatiWorkspace<kN, kM, double> ws_;
   BoxQpResult<kM, double> qp_;
   // statistics

@@ -20,6 +20,7 @@
 
 #include <Eigen/Geometry>
 
+#include "slungload/constants.hpp"
 #include "slungload/kinematics.hpp"
 #include "slungload/params.hpp"
 #include "slungload/state.hpp"
@@ -305,7 +306,7 @@ struct StateCheck {
 };
 
 /// Default distance from the singular angle: 5 degrees.
-constexpr double kDefaultSingularMarginRad = 5.0 * 3.14159265358979323846 / 180.0;
+constexpr double kDefaultSingularMarginRad = 5.0 * kPi / 180.0;
 
 inline const char* to_string(StateStatus s) {
   switch (s) {

@@ -89,6 +89,20 @@ inline RiccatiStatus riccati_gains(const QFunction<N, M, S>& qf, S mu,
   return RiccatiStatus::kOk;
 }
 
+/// Exact symmetrisation against round-off, P <- 1/2 (P + P^T), written as an explicit fill:
+/// `P = 0.5 * (P + P.transpose())` is an aliased assignment in Eigen (the transpose is read
+/// while P is being written, so the upper triangle becomes 0.75 P_ij + 0.25 P_ji). Here each
+/// pair (i, j), i > j, is averaged once and written to both places, so P == P^T exactly.
+template <typename S, int N>
+inline void symmetrize_lower_to_upper(Eigen::Matrix<S, N, N>& P) {
+  for (int j = 0; j < P.cols(); ++j)
+    for (int i = j + 1; i < P.rows(); ++i) {
+      const S v = S(0.5) * (P(i, j) + P(j, i));
+      P(i, j) = v;
+      P(j, i) = v;
+    }
+}
+
 /// Value function for the policy du = K dx + k (valid for any K, k, e.g. box-clamped ones).
 template <int N, int M, typename S>
 inline void riccati_value(const QFunction<N, M, S>& qf, const Eigen::Matrix<S, M, N>& K,
@@ -98,10 +112,43 @@ inline void riccati_value(const QFunction<N, M, S>& qf, const Eigen::Matrix<S, M
   P = qf.Qxx;
   P.noalias() += K.transpose() * (QuuK + qf.Qux);
   P.noalias() += qf.Qux.transpose() * K;
-  P = S(0.5) * (P + P.transpose());  // keep symmetric against round-off
+  symmetrize_lower_to_upper(P);
   p = qf.Qx;
   p.noalias() += K.transpose() * (qf.Quu * k + qf.Qu);
   p.noalias() += qf.Qux.transpose() * k;
+}
+
+/// One step of the expected-change (costate) recursion of the iLQR line search, at the knot
+/// whose Q-function is qf and whose policy is du = K dx + alpha k (K may be clamped or
+/// regularised, k may come from a box QP).
+///
+/// The exact change of the LQ model (x+ = A x + B u, cost of riccati_q_function) under that
+/// policy is dJ(alpha) = alpha d1 + alpha^2 d2 with d1, d2 summed over the knots. The value
+/// gradient of the backward pass splits as p = p0 + p1: p0 is the costate of the nominal
+/// under the closed-loop feedback K alone (no feedforward), p1 the rest (driven by k):
+///     Qu0 = lu + B^T p0+,   Qx0 = lx + A^T p0+,   p0 = Qx0 + K^T Qu0        (p0_N = p_N)
+///     d1 += k^T Qu0,        d2 += k^T (Qu - Qu0) + 1/2 k^T Quu k
+/// (Qu = lu + B^T p+ from qf, Quu unregularised). Tassa's  alpha sum k^T Qu
+/// + alpha^2/2 sum k^T Quu k  is the special case p1 = 0, which holds only for unclamped,
+/// unregularised gains. Call at t = N-1 .. 0 with p0 = p_N (the terminal gradient) before the
+/// first call; p0 is updated in place to the knot's p0_t.
+template <int N, int M, typename S, typename DA, typename DB>
+inline void riccati_expected_change(const Eigen::MatrixBase<DA>& A,
+                                    const Eigen::MatrixBase<DB>& B,
+                                    const Eigen::Matrix<S, N, 1>& lx,
+                                    const Eigen::Matrix<S, M, 1>& lu,
+                                    const QFunction<N, M, S>& qf,
+                                    const Eigen::Matrix<S, M, N>& K,
+                                    const Eigen::Matrix<S, M, 1>& k,
+                                    Eigen::Matrix<S, N, 1>& p0, S& d1, S& d2) {
+  Eigen::Matrix<S, M, 1> Qu0 = lu;
+  Qu0.noalias() += B.transpose().lazyProduct(p0);
+  Eigen::Matrix<S, N, 1> Qx0 = lx;
+  Qx0.noalias() += A.transpose().lazyProduct(p0);
+  p0 = Qx0;
+  p0.noalias() += K.transpose().lazyProduct(Qu0);
+  d1 += k.dot(Qu0);
+  d2 += k.dot(qf.Qu - Qu0) + S(0.5) * k.dot(qf.Quu * k);
 }
 
 }  // namespace slungload
