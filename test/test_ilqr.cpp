@@ -20,6 +20,7 @@
 #include "slungload/ilqr.hpp"
 #include "slungload/reference.hpp"
 #include "slungload/weights.hpp"
+#include "support/fixtures.hpp"
 
 namespace {
 using namespace slungload;
@@ -243,28 +244,7 @@ TEST(BoxQp, AllClampedAndFailures) {
 // Linear model + quadratic cost: one iteration is the finite-horizon LQ optimum
 // ================================================================================================
 
-/// x+ = A x + B u + c: implements the linearisation contract of discrete.hpp.
-template <int N, int M>
-struct LinearModel {
-  static constexpr int kStates = N;
-  static constexpr int kInputs = M;
-  using StateVec = Eigen::Matrix<double, N, 1>;
-  using InputVec = Eigen::Matrix<double, M, 1>;
-  using StateMat = Eigen::Matrix<double, N, N>;
-  using InputMat = Eigen::Matrix<double, N, M>;
-  StateMat A;
-  InputMat B;
-  StateVec c;
-  void step(const StateVec& x, const InputVec& u, StateVec& x_next) const {
-    x_next = A * x + B * u + c;
-  }
-  void linearize(const StateVec& x, const InputVec& u, StateVec& x_next, StateMat& Ao,
-                 InputMat& Bo) const {
-    step(x, u, x_next);
-    Ao = A;
-    Bo = B;
-  }
-};
+using fixtures::LinearModel;
 
 constexpr int kLn = 4;
 constexpr int kLm = 2;
@@ -576,48 +556,12 @@ TEST(Ilqr, CallbackSeesEveryIterationAndCanAbort) {
 // Slung load: spiral segment from the trim
 // ================================================================================================
 
-struct Trim {
-  VectorX x;
-  VectorU u;
-};
-
-/// The exact hover trim of the brief: payload (0,0,1), alpha = pi/2, beta = +-pi/4,
-/// theta1 = -atan2(Ts, m_Q g + Ts) = -theta2, T = m_P g / (2 s), s = sin(pi/4),
-/// every rotor at sqrt(hypot(Ts, m_Q g + Ts) / (4 kF)).
-Trim hover_trim(const Params& p) {
-  const double s = std::sin(M_PI / 4.0);
-  const double T = p.payload_mass * p.gravity / (2.0 * s);
-  const double Ts = T * s;
-  const double mg = p.quad[0].mass * p.gravity;
-  Trim tr;
-  tr.x.setZero();
-  tr.x(x_pos(qi::kZP)) = 1.0;
-  tr.x(x_pos(qi::kAlpha1)) = M_PI / 2.0;
-  tr.x(x_pos(qi::kBeta1)) = M_PI / 4.0;
-  tr.x(x_pos(qi::kAlpha2)) = M_PI / 2.0;
-  tr.x(x_pos(qi::kBeta2)) = -M_PI / 4.0;
-  tr.x(x_pos(qi::kTheta1)) = -std::atan2(Ts, mg + Ts);
-  tr.x(x_pos(qi::kTheta2)) = std::atan2(Ts, mg + Ts);
-  tr.u.setConstant(std::sqrt(std::hypot(Ts, mg + Ts) / (4.0 * p.k_thrust)));
-  return tr;
-}
-
+using fixtures::Trim;
+using fixtures::hover_trim;
 using SlSolver = Ilqr<SlungLoadDiscrete>;
 
 void setup_spiral(SlSolver& s, const Trim& tr, const Params& p, double t0, double dt) {
-  const TrackingWeights w;
-  ASSERT_TRUE(
-      s.set_weights(state_weight_matrix(w), input_weight_matrix(w), state_weight_matrix(w)));
-  ASSERT_TRUE(s.set_input_bounds(VectorU::Constant(p.rotor_speed_min),
-                                 VectorU::Constant(p.rotor_speed_max)));
-  const SpiralSpec spec;
-  VectorX xr;
-  for (int t = 0; t <= s.horizon(); ++t) {
-    spiral_reference(spec, tr.x, t0 + dt * t, xr);
-    ASSERT_TRUE(s.set_reference(t, xr));
-  }
-  s.set_input_reference(tr.u);
-  s.set_controls(tr.u);
+  ASSERT_TRUE(fixtures::setup_spiral(s, tr, p, t0, dt).ok);
 }
 
 TEST(IlqrSlungLoad, TrimIsAnEquilibrium) {

@@ -9,6 +9,7 @@
 #include <atomic>
 #include <cstdio>
 #include <cstdlib>
+#include <memory>
 #include <new>
 
 namespace noalloc {
@@ -45,8 +46,11 @@ inline long total() { return eigen_violations + new_violations + malloc_violatio
 
 #include "slungload/discrete.hpp"
 #include "slungload/ilqr.hpp"
+#include "slungload/ilqr_warm_start.hpp"
+#include "slungload/lqr.hpp"
 #include "slungload/reference.hpp"
 #include "slungload/weights.hpp"
+#include "support/fixtures.hpp"
 
 // ---- detector 2: global operator new ----------------------------------------------------------
 namespace {
@@ -152,86 +156,89 @@ TEST(NoAlloc, DetectorsFireOnRealAllocations) {
 #endif
 }
 
-struct Trim {
-  VectorX x;
-  VectorU u;
-};
-
-Trim hover_trim(const Params& p) {
-  const double s = std::sin(M_PI / 4.0);
-  const double Ts = p.payload_mass * p.gravity / (2.0 * s) * s;
-  const double mg = p.quad[0].mass * p.gravity;
-  Trim tr;
-  tr.x.setZero();
-  tr.x(x_pos(qi::kZP)) = 1.0;
-  tr.x(x_pos(qi::kAlpha1)) = M_PI / 2.0;
-  tr.x(x_pos(qi::kBeta1)) = M_PI / 4.0;
-  tr.x(x_pos(qi::kAlpha2)) = M_PI / 2.0;
-  tr.x(x_pos(qi::kBeta2)) = -M_PI / 4.0;
-  tr.x(x_pos(qi::kTheta1)) = -std::atan2(Ts, mg + Ts);
-  tr.x(x_pos(qi::kTheta2)) = std::atan2(Ts, mg + Ts);
-  tr.u.setConstant(std::sqrt(std::hypot(Ts, mg + Ts) / (4.0 * p.k_thrust)));
-  return tr;
-}
+using fixtures::Trim;
+using fixtures::hover_trim;
 
 bool count_calls(const IlqrIterationStats&, void* user) {
   ++*static_cast<int*>(user);
   return true;
 }
 
-void run_case(double rotor_max, bool bounded) {
+struct Case {
+  double rotor_max = 1200.0;
+  bool bounded = true;
+  bool cache = true;
+  IlqrRegularization regularization = IlqrRegularization::kControl;
+  bool lqr_start = false;  ///< warm start from the LQR closed loop, from an offset state
+};
+
+void run_case(const Case& c) {
   Params p;
   const Trim tr = hover_trim(p);
-  p.rotor_speed_max = rotor_max;
+  p.rotor_speed_max = c.rotor_max;
   const SlungLoadDiscrete model(p, 1e-3);
   constexpr int N = 200;
   using Solver = Ilqr<SlungLoadDiscrete>;
-  Solver s(model, N);  // all allocation happens here, before the guard
-  const TrackingWeights w;
-  ASSERT_TRUE(s.set_weights(state_weight_matrix(w), input_weight_matrix(w), state_weight_matrix(w)));
-  if (bounded) {
-    ASSERT_TRUE(
-        s.set_input_bounds(VectorU::Constant(p.rotor_speed_min), VectorU::Constant(rotor_max)));
+  IlqrOptions o;
+  o.cache_linearization = c.cache;
+  o.regularization = c.regularization;
+  Solver s(model, N, o);  // all allocation happens here, before the guard
+  EXPECT_EQ(s.cache_mode(), c.cache ? Solver::CacheMode::kCompact : Solver::CacheMode::kNone);
+  ASSERT_TRUE(fixtures::setup_spiral(s, tr, p, 0.0, 1e-3, c.bounded).ok);
+  if (!c.bounded) s.clear_input_bounds();
+  // the LQR and its DARE workspace are set-up objects too (allocated before the guard)
+  auto dare = std::make_unique<SlungLoadDareSolver>();
+  SlungLoadLqr lqr;
+  ASSERT_EQ(design_lqr(lqr, model, tr.x, tr.u, TrackingWeights{}, *dare), DareStatus::kOk);
+  VectorX x0 = tr.x;
+  if (c.lqr_start) {
+    x0(x_pos(qi::kXP)) += 0.05;
+    x0(x_pos(qi::kPsi1)) += 0.05;
   }
-  VectorX xr;
-  for (int t = 0; t <= N; ++t) {
-    spiral_reference(SpiralSpec{}, tr.x, 1e-3 * t, xr);
-    s.set_reference(t, xr);
-  }
-  s.set_input_reference(tr.u);
-  s.set_controls(tr.u);
   int calls = 0;
   s.set_progress_callback(&count_calls, &calls);
   IlqrStatus st1, st2;
   double J = 0.0;
   bool gains_ok = false;
+  WarmStartResult ws;
   VectorU u;
   long violations = 0;
   {
     NoAllocGuard g;
-    st1 = s.solve(tr.x);
-    st2 = s.solve(tr.x);  // warm start from the optimum
-    J = s.rollout(tr.x);
+    if (c.lqr_start) ws = closed_loop_warm_start(s, model, lqr, x0, 1e-3);
+    st1 = s.solve(x0);
+    st2 = s.solve(x0);  // warm start from the optimum
+    J = s.rollout(x0);
     gains_ok = s.compute_gains(0.0);
-    s.feedback_control(10, tr.x, u);
+    s.feedback_control(10, x0, u);
     violations = noalloc::total();
   }
   EXPECT_EQ(violations, 0) << "eigen " << noalloc::eigen_violations << " new "
                            << noalloc::new_violations << " malloc " << noalloc::malloc_violations;
+  if (c.lqr_start) {
+    EXPECT_TRUE(ws.ok);
+  }
   EXPECT_EQ(st1, IlqrStatus::kConverged) << to_string(st1);
   EXPECT_EQ(st2, IlqrStatus::kConverged) << to_string(st2);
   EXPECT_TRUE(std::isfinite(J));
   EXPECT_TRUE(gains_ok);
   EXPECT_GT(calls, 1);
-  if (bounded && rotor_max < 800.0) {  // the box-QP path with active bounds was exercised
+  if (c.bounded && c.rotor_max < 800.0) {  // the box-QP path with active bounds was exercised
     int clamped = 0;
     for (int i = 0; i < s.num_iteration_stats(); ++i) clamped += s.iteration(i).clamped_inputs;
     EXPECT_GT(clamped, 0);
   }
 }
 
-TEST(NoAlloc, SolveBoundedTight) { run_case(745.0, true); }
-TEST(NoAlloc, SolveBoundedDefault) { run_case(1200.0, true); }
-TEST(NoAlloc, SolveUnbounded) { run_case(1200.0, false); }
+TEST(NoAlloc, SolveBoundedTight) { run_case(Case{745.0, true}); }
+TEST(NoAlloc, SolveBoundedDefault) { run_case(Case{1200.0, true}); }
+TEST(NoAlloc, SolveUnbounded) { run_case(Case{1200.0, false}); }
+TEST(NoAlloc, SolveWithoutLinearizationCache) { run_case(Case{745.0, true, false}); }
+TEST(NoAlloc, SolveWithStateRegularization) {
+  run_case(Case{745.0, true, true, IlqrRegularization::kState});
+}
+TEST(NoAlloc, LqrWarmStartAndSolve) {
+  run_case(Case{1200.0, true, true, IlqrRegularization::kControl, true});
+}
 
 }  // namespace

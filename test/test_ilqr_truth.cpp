@@ -24,6 +24,7 @@
 
 #include "slungload/ilqr.hpp"
 #include "slungload/riccati.hpp"
+#include "support/fixtures.hpp"
 
 namespace {
 using namespace slungload;
@@ -32,28 +33,7 @@ using namespace slungload;
 // Models of the linearisation contract
 // ================================================================================================
 
-/// x+ = A x + B u + c.
-template <int N, int M>
-struct LinearModel {
-  static constexpr int kStates = N;
-  static constexpr int kInputs = M;
-  using StateVec = Eigen::Matrix<double, N, 1>;
-  using InputVec = Eigen::Matrix<double, M, 1>;
-  using StateMat = Eigen::Matrix<double, N, N>;
-  using InputMat = Eigen::Matrix<double, N, M>;
-  StateMat A;
-  InputMat B;
-  StateVec c;
-  void step(const StateVec& x, const InputVec& u, StateVec& x_next) const {
-    x_next = A * x + B * u + c;
-  }
-  void linearize(const StateVec& x, const InputVec& u, StateVec& x_next, StateMat& Ao,
-                 InputMat& Bo) const {
-    step(x, u, x_next);
-    Ao = A;
-    Bo = B;
-  }
-};
+using fixtures::LinearModel;
 
 /// x+ = tanh(x + u) (one state, one input): bounded, so a cost that rewards |x| has a minimum,
 /// while the Gauss-Newton Quu = r + B^2 P is indefinite where P < 0 and B = 1 - x+^2 ~ 1.

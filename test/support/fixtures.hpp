@@ -46,6 +46,30 @@ inline VectorX hover_configuration() {
   return x;
 }
 
+/// x+ = A x + B u + c: a linear model of the linearisation contract (discrete.hpp), for
+/// tests whose oracle is an LQ problem.
+template <int N, int M>
+struct LinearModel {
+  static constexpr int kStates = N;
+  static constexpr int kInputs = M;
+  using StateVec = Eigen::Matrix<double, N, 1>;
+  using InputVec = Eigen::Matrix<double, M, 1>;
+  using StateMat = Eigen::Matrix<double, N, N>;
+  using InputMat = Eigen::Matrix<double, N, M>;
+  StateMat A;
+  InputMat B;
+  StateVec c;
+  void step(const StateVec& x, const InputVec& u, StateVec& x_next) const {
+    x_next = A * x + B * u + c;
+  }
+  void linearize(const StateVec& x, const InputVec& u, StateVec& x_next, StateMat& Ao,
+                 InputMat& Bo) const {
+    step(x, u, x_next);
+    Ao = A;
+    Bo = B;
+  }
+};
+
 /// What setup_spiral did; ok is false if a call on the solver refused its argument.
 struct SpiralSetup {
   bool ok = false;
