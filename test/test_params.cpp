@@ -12,6 +12,7 @@
 #include "slungload/model.hpp"
 #include "slungload/params.hpp"
 #include "slungload/state.hpp"
+#include "support/fixtures.hpp"
 
 namespace {
 
@@ -148,12 +149,7 @@ TEST(Params, RotorSpeedBounds) {
 // check_state
 
 VectorX nominal_state() {
-  VectorX x = VectorX::Zero();
-  x(x_pos(qi::kZP)) = 1.0;
-  x(x_pos(qi::kAlpha1)) = kPi / 2;
-  x(x_pos(qi::kBeta1)) = kPi / 4;
-  x(x_pos(qi::kAlpha2)) = kPi / 2;
-  x(x_pos(qi::kBeta2)) = -kPi / 4;
+  VectorX x = fixtures::hover_configuration();
   for (int i = 0; i < kNq; ++i) x(x_vel(i)) = 0.1 * (i + 1);
   return x;
 }

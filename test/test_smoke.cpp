@@ -3,19 +3,12 @@
 #include <gtest/gtest.h>
 
 #include "slungload/slungload.hpp"
+#include "support/fixtures.hpp"
 
 namespace {
 using namespace slungload;
 
-VectorX nominal_state() {
-  VectorX x = VectorX::Zero();
-  x(x_pos(qi::kZP)) = 1.0;
-  x(x_pos(qi::kAlpha1)) = M_PI / 2;
-  x(x_pos(qi::kBeta1)) = M_PI / 4;
-  x(x_pos(qi::kAlpha2)) = M_PI / 2;
-  x(x_pos(qi::kBeta2)) = -M_PI / 4;
-  return x;
-}
+VectorX nominal_state() { return fixtures::hover_configuration(); }
 
 TEST(Smoke, InstantiatesForDoubleFloatAutodiff) {
   const Params p;
