@@ -4,6 +4,8 @@ function(slungload_add_bench name)
   cmake_parse_arguments(B "" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${B_SOURCES})
   target_link_libraries(${name} PRIVATE slungload::core slungload_warnings benchmark::benchmark ${B_LIBS})
+  # the shared fixtures of the tests and benchmarks: #include "support/fixtures.hpp"
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/test)
 endfunction()
 include(${CMAKE_CURRENT_SOURCE_DIR}/core.cmake)
 include(${CMAKE_CURRENT_SOURCE_DIR}/ilqr.cmake)

@@ -24,32 +24,13 @@
 #include "slungload/reference.hpp"
 #include "slungload/riccati.hpp"
 #include "slungload/weights.hpp"
+#include "support/fixtures.hpp"
 
 namespace {
 using namespace slungload;
 
-struct Trim {
-  VectorX x;
-  VectorU u;
-};
-
-/// Exact hover trim (see the brief / test_ilqr.cpp).
-Trim hover_trim(const Params& p) {
-  const double s = std::sin(M_PI / 4.0);
-  const double Ts = p.payload_mass * p.gravity / (2.0 * s) * s;
-  const double mg = p.quad[0].mass * p.gravity;
-  Trim tr;
-  tr.x.setZero();
-  tr.x(x_pos(qi::kZP)) = 1.0;
-  tr.x(x_pos(qi::kAlpha1)) = M_PI / 2.0;
-  tr.x(x_pos(qi::kBeta1)) = M_PI / 4.0;
-  tr.x(x_pos(qi::kAlpha2)) = M_PI / 2.0;
-  tr.x(x_pos(qi::kBeta2)) = -M_PI / 4.0;
-  tr.x(x_pos(qi::kTheta1)) = -std::atan2(Ts, mg + Ts);
-  tr.x(x_pos(qi::kTheta2)) = std::atan2(Ts, mg + Ts);
-  tr.u.setConstant(std::sqrt(std::hypot(Ts, mg + Ts) / (4.0 * p.k_thrust)));
-  return tr;
-}
+using fixtures::Trim;
+using fixtures::hover_trim;
 
 using Clock = std::chrono::steady_clock;
 double elapsed_us(Clock::time_point a) {
@@ -98,16 +79,7 @@ class FrozenJacobians {
 
 template <class Model>
 void setup_spiral(Ilqr<Model>& s, const Trim& tr, const Params& p) {
-  const TrackingWeights w;
-  s.set_weights(state_weight_matrix(w), input_weight_matrix(w), state_weight_matrix(w));
-  s.set_input_bounds(VectorU::Constant(p.rotor_speed_min), VectorU::Constant(p.rotor_speed_max));
-  VectorX xr;
-  for (int t = 0; t <= s.horizon(); ++t) {
-    spiral_reference(SpiralSpec{}, tr.x, 1e-3 * t, xr);
-    s.set_reference(t, xr);
-  }
-  s.set_input_reference(tr.u);
-  s.set_controls(tr.u);
+  fixtures::setup_spiral(s, tr, p, 0.0, 1e-3);
 }
 
 // ---- building blocks ---------------------------------------------------------------------------
@@ -324,7 +296,9 @@ void BM_Spiral40s(benchmark::State& st) {
   st.counters["rollouts"] = s->stats().rollouts;
   st.counters["final_cost"] = s->cost();
   st.counters["solver_MB"] = static_cast<double>(s->memory_bytes()) / 1e6;
-  st.counters["bytes_per_knot"] = static_cast<double>(Ilqr<SlungLoadDiscrete>::bytes_per_knot());
+  st.counters["bytes_per_knot"] = static_cast<double>(Ilqr<SlungLoadDiscrete>::bytes_per_knot() +
+                                                      s->cache_bytes_per_knot());
+  st.counters["linearizations"] = static_cast<double>(s->stats().linearizations);
   st.counters["peak_rss_MB"] = peak_rss_mb();
 }
 BENCHMARK(BM_Spiral40s)->Unit(benchmark::kSecond)->Iterations(1)->UseRealTime();

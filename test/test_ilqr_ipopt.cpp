@@ -41,6 +41,7 @@
 #include "slungload/ilqr.hpp"
 #include "slungload/reference.hpp"
 #include "slungload/weights.hpp"
+#include "support/fixtures.hpp"
 
 namespace {
 using namespace slungload;
@@ -60,27 +61,8 @@ struct Problem {
   VectorU u_min, u_max;
 };
 
-struct Trim {
-  VectorX x;
-  VectorU u;
-};
-
-Trim hover_trim(const Params& p) {
-  const double s = std::sin(M_PI / 4.0);
-  const double Ts = p.payload_mass * p.gravity / (2.0 * s) * s;
-  const double mg = p.quad[0].mass * p.gravity;
-  Trim tr;
-  tr.x.setZero();
-  tr.x(x_pos(qi::kZP)) = 1.0;
-  tr.x(x_pos(qi::kAlpha1)) = M_PI / 2.0;
-  tr.x(x_pos(qi::kBeta1)) = M_PI / 4.0;
-  tr.x(x_pos(qi::kAlpha2)) = M_PI / 2.0;
-  tr.x(x_pos(qi::kBeta2)) = -M_PI / 4.0;
-  tr.x(x_pos(qi::kTheta1)) = -std::atan2(Ts, mg + Ts);
-  tr.x(x_pos(qi::kTheta2)) = std::atan2(Ts, mg + Ts);
-  tr.u.setConstant(std::sqrt(std::hypot(Ts, mg + Ts) / (4.0 * p.k_thrust)));
-  return tr;
-}
+using fixtures::Trim;
+using fixtures::hover_trim;
 
 Problem make_problem(double rotor_max_above_trim) {
   Problem pr;

@@ -23,29 +23,14 @@
 #include <unsupported/Eigen/MatrixFunctions>
 
 #include "slungload/lqr.hpp"
+#include "support/fixtures.hpp"
 
 namespace {
 using namespace slungload;
 
 constexpr double kDt = 1e-3;
 
-// Exact hover equilibrium (closed form): T = m_P g / (2 s), s = sin(pi/4),
-// theta = -+atan2(T s, m_Q g + T s), every rotor sqrt(hypot(T s, m_Q g + T s) / (4 kF)).
-void hover_trim(const Params& p, VectorX& x, VectorU& u) {
-  const double s = std::sin(M_PI / 4);
-  const double T = p.payload_mass * p.gravity / (2.0 * s);
-  const double fz = p.quad[0].mass * p.gravity + T * s;
-  const double theta = -std::atan2(T * s, fz);
-  x.setZero();
-  x(x_pos(qi::kZP)) = 1.0;
-  x(x_pos(qi::kAlpha1)) = M_PI / 2;
-  x(x_pos(qi::kAlpha2)) = M_PI / 2;
-  x(x_pos(qi::kBeta1)) = M_PI / 4;
-  x(x_pos(qi::kBeta2)) = -M_PI / 4;
-  x(x_pos(qi::kTheta1)) = theta;
-  x(x_pos(qi::kTheta2)) = -theta;
-  u.setConstant(std::sqrt(std::hypot(T * s, fz) / (4.0 * p.k_thrust)));
-}
+using fixtures::hover_trim;  // the closed form of hover.hpp (test/support/fixtures.hpp)
 
 // A generic point away from the trim: every angle offset, every rate non-zero, rotors unequal
 // (so velocity-product terms, the hub forces and the yaw torque all contribute).

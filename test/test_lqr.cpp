@@ -28,6 +28,7 @@ static int g_eigen_assert_failures = 0;
 #include <Eigen/SVD>
 
 #include "slungload/lqr.hpp"
+#include "support/fixtures.hpp"
 
 // operator new counter (Eigen uses malloc, everything else in C++ uses operator new).
 static long g_operator_new_calls = 0;
@@ -46,23 +47,7 @@ using MatrixUU = Eigen::Matrix<double, kNu, kNu>;
 
 constexpr double kDt = 1e-3;  // the paper's sampling time
 
-// Exact hover equilibrium: rope tension T = m_P g / (2 s), s = sin(pi/4); each quadrotor tilts
-// by theta = -+atan2(T s, m_Q g + T s) and its four rotors share hypot(T s, m_Q g + T s).
-void hover_trim(const Params& p, VectorX& x, VectorU& u) {
-  const double s = std::sin(M_PI / 4);
-  const double T = p.payload_mass * p.gravity / (2.0 * s);
-  const double fz = p.quad[0].mass * p.gravity + T * s;
-  const double theta = -std::atan2(T * s, fz);
-  x.setZero();
-  x(x_pos(qi::kZP)) = 1.0;
-  x(x_pos(qi::kAlpha1)) = M_PI / 2;
-  x(x_pos(qi::kAlpha2)) = M_PI / 2;
-  x(x_pos(qi::kBeta1)) = M_PI / 4;
-  x(x_pos(qi::kBeta2)) = -M_PI / 4;
-  x(x_pos(qi::kTheta1)) = theta;
-  x(x_pos(qi::kTheta2)) = -theta;
-  u.setConstant(std::sqrt(std::hypot(T * s, fz) / (4.0 * p.k_thrust)));
-}
+using fixtures::hover_trim;  // the closed form of hover.hpp (test/support/fixtures.hpp)
 
 // The paper's printed weights (section 4): 1000 on payload positions, 100 on payload
 // velocities, 0 on every angle; the rate entries as printed (100 on alpha1_dot, 1000 on the

@@ -43,7 +43,6 @@ namespace {
 using namespace slungload;
 
 constexpr double kEps = std::numeric_limits<double>::epsilon();
-constexpr double kPi = 3.14159265358979323846;
 
 // ---------------------------------------------------------------------------------------
 // Random states, portable: mt19937_64 is fully specified by the standard, the mapping to
