@@ -32,6 +32,7 @@
 #include "csv.hpp"
 #include "reference_factory.hpp"
 #include "run_output.hpp"
+#include "slungload/ilqr_warm_start.hpp"
 #include "slungload/sim/cvode_plant.hpp"
 #include "slungload/slungload.hpp"
 #include "slungload/trim/trim.hpp"
@@ -97,8 +98,28 @@ Flight fly(const std::string& name, const Setup& s, Controller& controller) {
   return f;
 }
 
+/// RMS payload position error over the records with t >= t_end - window (from the rows).
+double final_window_rms(const io::TrajectoryRecorder& tr, double t_end, double window) {
+  double se = 0.0;
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < tr.num_rows(); ++i) {
+    const double* r = tr.row(i);
+    if (r[io::TrajectoryRecorder::kColT] < t_end - window - 1e-12) continue;
+    double e2 = 0.0;
+    for (int j = 0; j < 3; ++j) {
+      const double d = r[io::TrajectoryRecorder::kColX + x_pos(qi::kXP + j)] -
+                       r[io::TrajectoryRecorder::kColRef + j];
+      e2 += d * d;
+    }
+    se += e2;
+    ++n;
+  }
+  return n ? std::sqrt(se / static_cast<double>(n)) : 0.0;
+}
+
 nlohmann::json summarize(const std::string& controller, const Setup& s, const Flight& f) {
   nlohmann::json j = io::summary_json(f.metrics);
+  j["final2s_rms_error_m"] = final_window_rms(f.trajectory, s.cfg.duration, 2.0);
   j["controller"] = controller;
   j["reference"] = s.reference->name();
   j["duration_s"] = s.cfg.duration;
@@ -283,13 +304,33 @@ nlohmann::json run_ilqr(const Setup& s, io::OutputStage& out) {
   opt.cost_tolerance = s.cfg.ilqr.cost_tolerance;
   auto solver = std::make_unique<SlungLoadIlqr>(model, s.steps, opt);
   const MatrixXX Q = state_weight_matrix(s.cfg.weights);
-  if (!solver->set_weights(Q, input_weight_matrix(s.cfg.weights), Q))
-    throw RunError("ilqr: invalid weights");
+  const Eigen::Matrix<double, kNu, kNu> R = input_weight_matrix(s.cfg.weights);
   solver->set_input_bounds(VectorU::Constant(s.cfg.params.rotor_speed_min),
                            VectorU::Constant(s.cfg.params.rotor_speed_max));
   if (!set_tracking_reference(*solver, *s.reference, s.trim.x, s.trim.u, 0.0, s.cfg.dt))
     throw RunError("ilqr: the reference is not finite over the horizon");
-  solver->set_controls(s.trim.u);  // start from the trim (hover) controls
+  // terminal weight: Q_f = P_inf of the DARE at the final reference (default) or Q
+  auto dare = std::make_unique<SlungLoadDareSolver>();
+  MatrixXX Qf = Q;
+  if (s.cfg.ilqr.terminal_weight == "dare") {
+    auto res = std::make_unique<DareResult<kNx, kNu>>();
+    const DareStatus ds = dare_terminal_weight(model, solver->reference(s.steps), s.trim.u, Q, R,
+                                               *dare, *res, Qf);
+    if (ds != DareStatus::kOk)
+      throw RunError(std::string("ilqr: DARE for the terminal weight failed: ") + to_string(ds));
+  }
+  if (!solver->set_weights(Q, R, Qf)) throw RunError("ilqr: invalid weights");
+  // initial plan: the LQR closed loop rolled on the iLQR's model (default) or the trim
+  if (s.cfg.ilqr.initialization == "lqr") {
+    auto lqr = std::make_unique<SlungLoadLqr>();
+    if (design_lqr(*lqr, model, s.trim.x, s.trim.u, Q, R, *dare) != DareStatus::kOk)
+      throw RunError("ilqr: the LQR of the warm start could not be designed");
+    const WarmStartResult ws = closed_loop_warm_start(*solver, model, *lqr, s.x0, s.cfg.dt);
+    std::fprintf(stderr, "ilqr: LQR warm start: %s, max |x - x_ref| %.3g, %d limited knots\n",
+                 ws.ok ? "ok" : "not nominal everywhere", ws.max_error_inf, ws.limited_steps);
+  } else {
+    solver->set_controls(s.trim.u);
+  }
   solver->set_progress_callback(&print_progress);
   std::fprintf(stderr, "ilqr: optimising %d knots (dt = %g s, %s discretisation)\n", s.steps,
                s.cfg.dt, to_string(method));
@@ -299,9 +340,10 @@ nlohmann::json run_ilqr(const Setup& s, io::OutputStage& out) {
                ss.iterations, ss.final_cost, ss.solve_time_s);
   const double peak_mb = peak_rss_mb();
   PlanController<SlungLoadIlqr> plan(s.trim.u);
-  if (!plan.arm(*solver, 0.0, s.cfg.dt, true))
+  if (!plan.arm(*solver, 0.0, s.cfg.dt, s.cfg.ilqr.accept_iteration_limit))
     throw RunError(std::string("ilqr: the solve ended with '") + to_string(st) +
-                   "', not converged: no plan to fly");
+                   "': no plan to fly" +
+                   (st == IlqrStatus::kIterationLimit ? " (ilqr.accept_iteration_limit = false)" : ""));
   const Flight f = fly("ilqr", s, plan);
   nlohmann::json j = summarize("ilqr", s, f);
   j["iterations"] = ss.iterations;
@@ -313,6 +355,12 @@ nlohmann::json run_ilqr(const Setup& s, io::OutputStage& out) {
   j["peak_memory_mb"] = peak_mb;
   j["solver_memory_mb"] = static_cast<double>(solver->memory_bytes()) / (1024.0 * 1024.0);
   j["discretisation"] = to_string(method);
+  j["terminal_weight"] = s.cfg.ilqr.terminal_weight;
+  j["initialization"] = s.cfg.ilqr.initialization;
+  j["final_feedforward_norm"] =
+      solver->num_iteration_stats() > 0
+          ? solver->iteration(solver->num_iteration_stats() - 1).feedforward_norm
+          : 0.0;
   nlohmann::json iters = nlohmann::json::array();
   for (int i = 0; i < solver->num_iteration_stats(); ++i) {
     const IlqrIterationStats& it = solver->iteration(i);
@@ -360,11 +408,13 @@ nlohmann::json run_mpc(const Setup& s, io::OutputStage& out) {
   auto dare = std::make_unique<SlungLoadDareSolver>();
   auto lqr = std::make_unique<SlungLoadLqr>();
   design(s, *lqr, *dare);
-  auto knot_lqr = std::make_unique<SlungLoadLqr>();
-  if (design_lqr(*knot_lqr, knot_model, s.trim.x, s.trim.u, state_weight_matrix(s.cfg.weights),
-                 input_weight_matrix(s.cfg.weights), *dare) != DareStatus::kOk)
-    throw RunError("mpc: DARE at the knot period failed");
-  const MatrixXX Qf = 0.5 * (knot_lqr->dare().P + knot_lqr->dare().P.transpose());
+  MatrixXX Qf = state_weight_matrix(s.cfg.weights);
+  {
+    auto res = std::make_unique<DareResult<kNx, kNu>>();
+    if (dare_terminal_weight(knot_model, s.trim.x, s.trim.u, state_weight_matrix(s.cfg.weights),
+                             input_weight_matrix(s.cfg.weights), *dare, *res, Qf) != DareStatus::kOk)
+      throw RunError("mpc: DARE at the knot period failed");
+  }
   MpcOptions mo;
   mo.horizon = ms.horizon;
   mo.replan_period = ms.replan_period;

@@ -9,6 +9,7 @@
 // h = 1e-5 s with the same held inputs (RK4 at 1e-4 s agrees with it to ~1e-13).
 //
 // Run: build-sim-bench/bench/bench_plant --benchmark_min_time=2
+#include "slungload/hover.hpp"
 #include "slungload/sim/cvode_plant.hpp"  // first: discrete.hpp needs Eigen/Core before it
 
 #include <benchmark/benchmark.h>
@@ -17,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "slungload/constants.hpp"
 #include "slungload/discrete.hpp"
 
 namespace {
@@ -26,21 +28,11 @@ using slungload::sim::CvodePlant;
 using slungload::sim::Method;
 using slungload::sim::PlantOptions;
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr int kUpdates = 1000;  // 1 s at 1 ms
 constexpr double kDt = 1e-3;
 
-VectorX hover_state() {
-  VectorX x = VectorX::Zero();
-  x(x_pos(qi::kZP)) = 1.0;
-  x(x_pos(qi::kAlpha1)) = kPi / 2;
-  x(x_pos(qi::kBeta1)) = kPi / 4;
-  x(x_pos(qi::kAlpha2)) = kPi / 2;
-  x(x_pos(qi::kBeta2)) = -kPi / 4;
-  x(x_pos(qi::kTheta1)) = -0.152649;
-  x(x_pos(qi::kTheta2)) = 0.152649;
-  return x;
-}
+/// The hover trim of the default parameters (closed form, hover.hpp).
+VectorX hover_state() { return symmetric_hover_trim(Params{}).x; }
 
 const std::vector<VectorU>& inputs() {
   static const std::vector<VectorU> u = [] {

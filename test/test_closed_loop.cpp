@@ -18,18 +18,8 @@
 #include "slungload/plan_controller.hpp"
 #include "slungload/tracking.hpp"
 
-// ---- allocation counter (global operator new) -------------------------------------------------
-namespace {
-std::atomic<long> g_news{0};
-}
-__attribute__((noinline)) void* operator new(std::size_t n) {
-  ++g_news;
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-// noinline: GCC would otherwise see free() on a pointer from operator new once inlined
-__attribute__((noinline)) void operator delete(void* p) noexcept { std::free(p); }
-__attribute__((noinline)) void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+#include "support/alloc_counter.hpp"
+
 
 namespace {
 using namespace slungload;
@@ -292,9 +282,9 @@ TEST(ClosedLoop, RunnerDoesNotAllocatePerStep) {
     MetricsObserver m;
     ClosedLoopOptions o;
     o.duration = duration;
-    const long before = g_news.load();
+    const long before = g_operator_new_calls.load();
     EXPECT_TRUE(run_closed_loop(plant, f.lqr, ref, f.tr.x, f.tr.x, f.tr.u, o, {&m}).ok());
-    return g_news.load() - before;
+    return g_operator_new_calls.load() - before;
   };
   const long a = count(0.1), b = count(2.0);
   EXPECT_EQ(a, b);

@@ -30,15 +30,7 @@ static int g_eigen_assert_failures = 0;
 #include "slungload/lqr.hpp"
 #include "support/fixtures.hpp"
 
-// operator new counter (Eigen uses malloc, everything else in C++ uses operator new).
-static long g_operator_new_calls = 0;
-void* operator new(std::size_t n) {
-  ++g_operator_new_calls;
-  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+#include "support/alloc_counter.hpp"
 
 namespace {
 using namespace slungload;
@@ -277,7 +269,7 @@ TEST_F(HoverLqr, DesignAndControlDoNotAllocate) {
   VectorU u;
   VectorX x = x_trim;
   x(x_pos(qi::kXP)) += 0.1;
-  const long news_before = g_operator_new_calls;
+  const long news_before = g_operator_new_calls.load();
   g_eigen_assert_failures = 0;
   Eigen::internal::set_is_malloc_allowed(false);
   const DareStatus st = design_lqr(*lqr, model, x_trim, u_trim, w, *solver);
@@ -285,7 +277,7 @@ TEST_F(HoverLqr, DesignAndControlDoNotAllocate) {
   for (int i = 0; i < 1000; ++i)
     limited = lqr->control(0.0, x, x_trim, u) != ControlStatus::kOk || limited;
   Eigen::internal::set_is_malloc_allowed(true);
-  const long news = g_operator_new_calls - news_before;
+  const long news = g_operator_new_calls.load() - news_before;
   EXPECT_EQ(st, DareStatus::kOk);
   EXPECT_FALSE(limited);
   std::printf("workspace: sizeof(SlungLoadDareSolver) = %zu B, sizeof(SlungLoadLqr) = %zu B\n",

@@ -15,17 +15,8 @@
 #include "slungload/lqr.hpp"
 #include "slungload/mpc.hpp"
 
-namespace {
-std::atomic<long> g_news{0};
-}
-__attribute__((noinline)) void* operator new(std::size_t n) {
-  ++g_news;
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-// noinline: GCC would otherwise see free() on a pointer from operator new once inlined
-__attribute__((noinline)) void operator delete(void* p) noexcept { std::free(p); }
-__attribute__((noinline)) void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+#include "support/alloc_counter.hpp"
+
 
 namespace {
 using namespace slungload;
@@ -197,7 +188,7 @@ TEST(Mpc, NoAllocationOver100000ControlSteps) {
   x0(x_pos(qi::kXP)) += 0.3;
   ASSERT_TRUE(plant.reset(0.0, x0).ok());
   VectorU u;
-  const long before = g_news.load();
+  const long before = g_operator_new_calls.load();
   Eigen::internal::set_is_malloc_allowed(false);
   int not_nominal = 0;
   for (int k = 0; k < 100000; ++k) {
@@ -206,7 +197,7 @@ TEST(Mpc, NoAllocationOver100000ControlSteps) {
     if (!plant.advance(u, 1e-3).ok()) break;
   }
   Eigen::internal::set_is_malloc_allowed(true);
-  EXPECT_EQ(g_news.load() - before, 0);
+  EXPECT_EQ(g_operator_new_calls.load() - before, 0);
   EXPECT_EQ(not_nominal, 0);
   EXPECT_EQ(mpc->stats().calls, 100000);
   EXPECT_EQ(mpc->stats().replans, 10000);

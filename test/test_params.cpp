@@ -12,14 +12,14 @@
 #include "slungload/model.hpp"
 #include "slungload/params.hpp"
 #include "slungload/state.hpp"
+#include "slungload/constants.hpp"
 #include "support/fixtures.hpp"
 
 namespace {
 
 using namespace slungload;
 
-constexpr double kPi = 3.14159265358979323846;
-constexpr double kDeg = kPi / 180.0;
+constexpr double kDeg = kDegToRad;
 const double kNaN = std::numeric_limits<double>::quiet_NaN();
 const double kInf = std::numeric_limits<double>::infinity();
 

@@ -9,6 +9,7 @@
 // a growth factor; we allow kGrowth = 100 for a run of 1e3-1e4 steps, and for a run restarted
 // at every update one local tolerance per restarted interval (the order-1 restart steps are
 // the ones that reach the tolerance). Each bound below is written out where it is used.
+#include "slungload/hover.hpp"
 #include "slungload/sim/cvode_plant.hpp"  // first: discrete.hpp needs Eigen/Core before it
 
 #include <gtest/gtest.h>
@@ -36,19 +37,10 @@ constexpr double kGrowth = 100.0;  // global / local error factor (see the file 
 constexpr double kHoverSpeed = 735.687;
 constexpr double kUpdate = 1e-3;   // controller period [s]
 
-VectorX hover_state() {
-  VectorX x = VectorX::Zero();
-  x(x_pos(qi::kZP)) = 1.0;
-  x(x_pos(qi::kAlpha1)) = kPi / 2;
-  x(x_pos(qi::kBeta1)) = kPi / 4;
-  x(x_pos(qi::kAlpha2)) = kPi / 2;
-  x(x_pos(qi::kBeta2)) = -kPi / 4;
-  x(x_pos(qi::kTheta1)) = -0.152649;
-  x(x_pos(qi::kTheta2)) = 0.152649;
-  return x;
-}
+/// The hover trim of the default parameters (closed form, hover.hpp).
+VectorX hover_state() { return symmetric_hover_trim(Params{}).x; }
 
-VectorU hover_input() { return VectorU::Constant(kHoverSpeed); }
+VectorU hover_input() { return symmetric_hover_trim(Params{}).u; }
 
 /// Hover trim plus small sinusoids of different frequency and phase on every rotor, sampled
 /// at the start of update interval k (held for kUpdate).
@@ -238,7 +230,7 @@ TEST(PlantPhysics, HoverTensionsMatchStatics) {
   EXPECT_TRUE(std::isnan(plant.tensions()(0)));  // no input applied yet
   expect_ok(plant.advance(hover_input(), kUpdate));
   const double expected = p.payload_mass * p.gravity / (2.0 * std::cos(kPi / 4));
-  // The trim speed is given to 7 digits: the tension is good to ~1e-6 relative.
+  // The closed-form trim is exact: the tension after one 1 ms interval is static to round-off.
   EXPECT_NEAR(plant.tensions()(0), expected, 1e-5);
   EXPECT_NEAR(plant.tensions()(1), expected, 1e-5);
   EXPECT_LT(max_abs_diff(plant.state(), hover_state()), 1e-8);  // and it stays there

@@ -23,17 +23,7 @@ static int g_eigen_assert_failures = 0;
 
 #include "slungload/reference_paths.hpp"
 
-// The replaced operator new/delete pair malloc/free; GCC 12 sees free() of a pointer from
-// (its notion of) operator new after inlining and warns, wrongly for a replaced pair.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-static long g_operator_new_calls = 0;
-void* operator new(std::size_t n) {
-  ++g_operator_new_calls;
-  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+#include "support/alloc_counter.hpp"
 
 namespace slungload {
 namespace {
@@ -322,7 +312,7 @@ TEST_P(SplineRandom, SampleDoesNotTouchTheHeap) {
     sum += q.position.sum();
   }
   Eigen::internal::set_is_malloc_allowed(true);
-  EXPECT_EQ(g_operator_new_calls, before);
+  EXPECT_EQ(g_operator_new_calls.load(), before);
   EXPECT_EQ(g_eigen_assert_failures, eigen_before);
   EXPECT_TRUE(std::isfinite(sum));
 }

@@ -21,3 +21,4 @@
 #include "slungload/discrete_plant.hpp"
 #include "slungload/reference_paths.hpp"
 #include "slungload/mpc.hpp"
+#include "slungload/ilqr_warm_start.hpp"
