@@ -70,7 +70,14 @@ struct Flight {
   ClosedLoopMetrics metrics;
   io::TrajectoryRecorder trajectory;
   double wall_time_s = 0.0;
+  bool completed = false;
+  std::string status = "completed";  ///< or why the flight stopped (with --keep-going)
+  double t_end = 0.0;
 };
+
+/// --keep-going: a flight that fails (slack rope, singular configuration, ...) is reported in
+/// its summary with the metrics up to the failure, instead of ending the program.
+bool g_keep_going = false;
 
 template <class Controller>
 Flight fly(const std::string& name, const Setup& s, Controller& controller) {
@@ -88,13 +95,17 @@ Flight fly(const std::string& name, const Setup& s, Controller& controller) {
   const auto res = run_closed_loop(plant, controller, *s.reference, s.trim.x, s.x0, s.trim.u, o,
                                    {&metrics, &f.trajectory, &progress});
   f.wall_time_s = seconds_since(t0);
+  f.metrics = metrics.metrics();
+  f.t_end = res.t_end;
+  f.completed = res.ok();
   if (!res.ok()) {
     std::ostringstream m;
-    m << name << ": " << to_string(res.status) << " at t = " << res.t_end << " s";
+    m << to_string(res.status) << " at t = " << res.t_end << " s";
     if (res.status == ClosedLoopStatus::kPlantFailed) m << ": " << res.plant_report.message;
-    throw RunError(m.str());
+    if (!g_keep_going) throw RunError(name + ": " + m.str());
+    f.status = m.str();
+    std::fprintf(stderr, "%s: flight stopped (--keep-going): %s\n", name.c_str(), f.status.c_str());
   }
-  f.metrics = metrics.metrics();
   return f;
 }
 
@@ -125,6 +136,9 @@ nlohmann::json summarize(const std::string& controller, const Setup& s, const Fl
   j["duration_s"] = s.cfg.duration;
   j["dt_s"] = s.cfg.dt;
   j["wall_time_s"] = f.wall_time_s;
+  j["flight_completed"] = f.completed;
+  j["flight_status"] = f.status;
+  j["flight_end_s"] = f.t_end;
   j["config"] = io::to_json(s.cfg);
   return j;
 }
@@ -217,6 +231,7 @@ void print_table(const std::vector<nlohmann::json>& sums) {
       {"min_tension_n", "min tension [N]"},
       {"saturated_fraction", "saturated fraction"},
       {"fallback_steps", "fallback steps"},
+      {"flight_end_s", "flight end [s]"},
       {"step_time_us_median", "step time median [us]"},
       {"step_time_us_max", "step time max [us]"},
       {"solve_time_s", "iLQR solve time [s]"},
@@ -504,6 +519,9 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber);
   app.add_option("--dt", dt, "control period [s] (overrides the config)")
       ->check(CLI::Range(1e-6, 0.1));
+  app.add_flag("--keep-going", g_keep_going,
+               "report a flight that fails (slack rope, singularity) in its summary, with the "
+               "metrics up to the failure, and go on with the other controllers (exit 0)");
   app.add_option("--initial-offset", offset_spec,
                  "offset added to the trim initial state, e.g. zP=-0.1,beta1=0.05 (SI units)");
   app.add_option("--initial-state", state_spec,

@@ -2,7 +2,7 @@
 """Figures like the paper's figures 2-9 from spiral_sim's CSV files.
 
 Usage: plot_results.py RESULTS_DIR
-Reads RESULTS_DIR/lqr.csv and/or RESULTS_DIR/ilqr.csv (and open_loop.csv) and writes PNGs
+Reads RESULTS_DIR/lqr.csv, ilqr.csv, mpc.csv and open_loop.csv (those present) and writes PNGs
 into RESULTS_DIR/figures/.
 """
 import csv
@@ -17,6 +17,7 @@ import numpy as np  # noqa: E402
 
 STYLE = {"lqr": dict(color="tab:blue", label="LQR"),
          "ilqr": dict(color="tab:red", label="iLQR"),
+         "mpc": dict(color="tab:green", label="MPC"),
          "open_loop": dict(color="tab:gray", label="open loop")}
 
 
@@ -33,12 +34,12 @@ def main():
         sys.exit("usage: plot_results.py RESULTS_DIR")
     res = sys.argv[1]
     runs = {}
-    for name in ("lqr", "ilqr", "open_loop"):
+    for name in ("lqr", "ilqr", "mpc", "open_loop"):
         p = os.path.join(res, name + ".csv")
         if os.path.exists(p):
             runs[name] = load(p)
     if not runs:
-        sys.exit(f"plot_results.py: no lqr.csv, ilqr.csv or open_loop.csv in {res}")
+        sys.exit(f"plot_results.py: no lqr.csv, ilqr.csv, mpc.csv or open_loop.csv in {res}")
     out = os.path.join(res, "figures")
     os.makedirs(out, exist_ok=True)
     written = []
@@ -101,7 +102,7 @@ def main():
     fig.suptitle("3-D payload path (fig. 7)")
     save(fig, "fig7_payload_3d.png")
     # Figs. 8-9: 2-D projections per controller
-    for name, fig_no in (("lqr", 8), ("ilqr", 9)):
+    for name, fig_no in (("lqr", 8), ("ilqr", 9), ("mpc", 10)):
         if name not in runs:
             continue
         d = runs[name]

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Builds spiral_sim, runs the paper's spiral experiment (LQR and iLQR on the CVODE plant) and
+# Builds spiral_sim, runs the paper's spiral experiment (LQR, iLQR and MPC on the CVODE plant) and
 # draws the figures. Extra arguments go to spiral_sim, e.g. --controller lqr --duration 10
 # or --reference figure8.
 # Usage: bash scripts/run.sh [--update-docs] [spiral_sim options]
@@ -26,7 +26,7 @@ for ((i = 0; i < ${#args[@]}; i++)); do
     --controller) has_controller=1 ;;
   esac
 done
-[ $has_controller -eq 1 ] || args=(--controller both "${args[@]}")
+[ $has_controller -eq 1 ] || args=(--controller all "${args[@]}")
 [ $has_out -eq 1 ] || args+=(--out "$out")
 "$build/apps/spiral_sim" "${args[@]}"
 "$here/.venv/bin/python" "$here/scripts/plot_results.py" "$out"
