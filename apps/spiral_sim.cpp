@@ -341,8 +341,14 @@ nlohmann::json run_ilqr(const Setup& s, io::OutputStage& out) {
     if (design_lqr(*lqr, model, s.trim.x, s.trim.u, Q, R, *dare) != DareStatus::kOk)
       throw RunError("ilqr: the LQR of the warm start could not be designed");
     const WarmStartResult ws = closed_loop_warm_start(*solver, model, *lqr, s.x0, s.cfg.dt);
-    std::fprintf(stderr, "ilqr: LQR warm start: %s, max |x - x_ref| %.3g, %d limited knots\n",
-                 ws.ok ? "ok" : "not nominal everywhere", ws.max_error_inf, ws.limited_steps);
+    if (ws.ok && ws.max_error_inf < 1e3) {
+      std::fprintf(stderr, "ilqr: LQR warm start: max |x - x_ref| %.3g, %d limited knots\n",
+                   ws.max_error_inf, ws.limited_steps);
+    } else {  // the LQR cannot follow this reference on the model: start from the trim
+      std::fprintf(stderr, "ilqr: the LQR warm start diverged (max |x - x_ref| %.3g): starting "
+                   "from the trim controls\n", ws.max_error_inf);
+      solver->set_controls(s.trim.u);
+    }
   } else {
     solver->set_controls(s.trim.u);
   }

@@ -112,7 +112,9 @@ TEST(Mpc, AFailedReplanFallsBackToTheLastPlanThenTheLqrAndRecovers) {
     const double t = k * 1e-3;
     const ControlStatus s = mpc->control(t, plant.state(), x_ref, u);
     ASSERT_TRUE(u.allFinite());
-    if (t < 0.495) EXPECT_TRUE(nominal(s)) << t;
+    if (t < 0.495) {
+      EXPECT_TRUE(nominal(s)) << t;
+    }
     if (t > 0.505 && t < 1.485) {
       EXPECT_EQ(s, ControlStatus::kFallback) << t;
       EXPECT_TRUE(mpc->has_plan());

@@ -40,13 +40,13 @@ for ref in spiral hover figure8 "$src/configs/paths/example_path.csv"; do
   for f in lqr.csv ilqr.csv lqr_summary.json ilqr_summary.json comparison.json; do
     [ -s "$out/$f" ] || fail "reference $name: $f missing"
   done
-  # 301 rows + header, 43 columns, the header names the documented columns
+  # 301 rows + header, 41 columns, the header names the documented columns
   awk -F, -v name="$name" '
-    NR == 1 { if (NF != 43 || $1 != "t [s]" || $5 != "xP [m]" || $43 != "status") {
+    NR == 1 { if (NF != 41 || $1 != "t [s]" || $5 != "xP [m]" || $41 != "status") {
                 print "FAIL: " name ": header " $0 > "/dev/stderr"; bad = 1 } }
     END { if (NR != 302) { print "FAIL: " name ": " NR " lines, expected 302" > "/dev/stderr"; bad = 1 }
           exit bad }' "$out/lqr.csv" || failures=$((failures + 1))
-  grep -q "\"reference\": \"$( [ "$name" = example_path ] && echo csv || echo "$name")\"" "$out/lqr_summary.json" ||
+  grep -q "\"reference\": \"$( [ "$name" = example_path ] && echo path || echo "$name")\"" "$out/lqr_summary.json" ||
     fail "reference $name: summary does not name the reference"
 done
 
@@ -76,8 +76,8 @@ printf '[weights]\nyaww = 1.0\n' > "$dir/bad.toml"
 expect_exit 2 "weights.yaww" "$dir/bad9" -- --config "$dir/bad.toml" --out "$dir/bad9"
 
 # --- a failure while running: exit 1, the reason, no output ----------------------------------
-# quadrotor 1 spinning in pitch at 60 rad/s: its rotors cannot stop it before theta = 90 deg
-expect_exit 1 "singular" "$dir/fail1" -- --controller lqr --duration 1 --initial-offset theta1_dot=60 --out "$dir/fail1"
+# quadrotor 1 spinning in pitch at 60 rad/s: it yanks its rope slack within a few periods
+expect_exit 1 "plant failed" "$dir/fail1" -- --controller lqr --duration 1 --initial-offset theta1_dot=60 --out "$dir/fail1"
 
 if [ "$failures" -ne 0 ]; then
   echo "$failures failure(s)" >&2

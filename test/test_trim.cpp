@@ -22,7 +22,7 @@
 namespace {
 
 using namespace slungload;
-using trim::kPi;
+using slungload::kPi;
 using trim::solve_trim;
 using trim::TrimError;
 using trim::TrimRequest;
