@@ -251,43 +251,8 @@ constexpr int kLm = 2;
 using Lin = LinearModel<kLn, kLm>;
 using LinSolver = Ilqr<Lin>;
 
-struct LqProblem {
-  Lin model;
-  Eigen::Matrix4d Q, Qf;
-  Eigen::Matrix2d R;
-  std::vector<Eigen::Vector4d> xr;
-  std::vector<Eigen::Vector2d> ur;
-  Eigen::Vector4d x0;
-  int N = 0;
-};
-
-LqProblem make_lq(unsigned seed, int N) {
-  std::mt19937 rng(seed);
-  std::normal_distribution<double> n(0.0, 1.0);
-  LqProblem p;
-  p.N = N;
-  Eigen::Matrix4d G;
-  for (int i = 0; i < 4; ++i)
-    for (int j = 0; j < 4; ++j) G(i, j) = n(rng);
-  // "stable-ish": spectral radius near 1 (some modes slightly unstable)
-  const double rho = G.eigenvalues().cwiseAbs().maxCoeff();
-  p.model.A = G * (1.02 / rho);
-  for (int i = 0; i < 4; ++i)
-    for (int j = 0; j < 2; ++j) p.model.B(i, j) = n(rng);
-  for (int i = 0; i < 4; ++i) p.model.c(i) = 0.1 * n(rng);
-  Eigen::Matrix4d W;
-  for (int i = 0; i < 4; ++i)
-    for (int j = 0; j < 4; ++j) W(i, j) = n(rng);
-  p.Q = W * W.transpose() + 0.5 * Eigen::Matrix4d::Identity();
-  p.Qf = 3.0 * p.Q;
-  Eigen::Matrix2d V;
-  V << 1.0 + std::abs(n(rng)), 0.3 * n(rng), 0.0, 1.0 + std::abs(n(rng));
-  p.R = V * V.transpose() * 0.5;
-  for (int t = 0; t <= N; ++t) p.xr.emplace_back(Eigen::Vector4d(n(rng), n(rng), n(rng), n(rng)));
-  for (int t = 0; t < N; ++t) p.ur.emplace_back(Eigen::Vector2d(n(rng), n(rng)));
-  p.x0 = Eigen::Vector4d(n(rng), n(rng), n(rng), n(rng));
-  return p;
-}
+using fixtures::LqProblem;
+using fixtures::make_lq;
 
 /// The optimum by the textbook backward recursion in absolute coordinates:
 ///   V_t(x) = 1/2 x^T S_t x + s_t^T x + const,  S_N = Qf,  s_N = -Qf xr_N

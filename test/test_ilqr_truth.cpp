@@ -129,37 +129,8 @@ constexpr int kLn = 4;
 constexpr int kLm = 2;
 using Lin = LinearModel<kLn, kLm>;
 
-struct LqProblem {
-  Lin model;
-  Eigen::Matrix4d Q, Qf;
-  Eigen::Matrix2d R;
-  std::vector<Eigen::Vector4d> xr;
-  Eigen::Vector4d x0;
-  int N = 0;
-};
-
-LqProblem make_lq(unsigned seed, int N) {
-  std::mt19937 rng(seed);
-  std::normal_distribution<double> n(0.0, 1.0);
-  LqProblem p;
-  p.N = N;
-  Eigen::Matrix4d G;
-  for (int i = 0; i < 4; ++i)
-    for (int j = 0; j < 4; ++j) G(i, j) = n(rng);
-  p.model.A = G * (1.02 / G.eigenvalues().cwiseAbs().maxCoeff());
-  for (int i = 0; i < 4; ++i)
-    for (int j = 0; j < 2; ++j) p.model.B(i, j) = n(rng);
-  for (int i = 0; i < 4; ++i) p.model.c(i) = 0.1 * n(rng);
-  Eigen::Matrix4d W;
-  for (int i = 0; i < 4; ++i)
-    for (int j = 0; j < 4; ++j) W(i, j) = n(rng);
-  p.Q = W * W.transpose() + 0.5 * Eigen::Matrix4d::Identity();
-  p.Qf = 3.0 * p.Q;
-  p.R = Eigen::Matrix2d::Identity() * 0.7;
-  for (int t = 0; t <= N; ++t) p.xr.emplace_back(Eigen::Vector4d(n(rng), n(rng), n(rng), n(rng)));
-  p.x0 = Eigen::Vector4d(n(rng), n(rng), n(rng), n(rng));
-  return p;
-}
+using fixtures::LqProblem;
+using fixtures::make_lq;
 
 template <class Solver>
 void setup_lq(Solver& s, const LqProblem& p) {
