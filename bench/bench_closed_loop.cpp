@@ -42,8 +42,10 @@ void BM_LqrSpiralClosedLoop(benchmark::State& state) {
     MetricsObserver metrics;
     const auto res = run_closed_loop(plant, f.lqr, spiral, f.tr.x, f.tr.x, f.tr.u, o, {&metrics});
     if (!res.ok()) state.SkipWithError(to_string(res.status));
+    // DoNotOptimize on a const reference: Google Benchmark 1.7.1's non-const overload ("+m,r")
+    // clobbered this double under GCC 12 and the counter read 0.
+    benchmark::DoNotOptimize(metrics.metrics().rms_error_m);
     rms = metrics.metrics().rms_error_m;
-    benchmark::DoNotOptimize(rms);
   }
   state.counters["simulated_s"] = o.duration;
   state.counters["rms_error_m"] = rms;
