@@ -1,3 +1,5 @@
-# model suites: independent oracles for include/slungload/model.hpp and parameter checks.
+# model suites: independent oracles for model.hpp, the closed-form Jacobian (model_jacobian.hpp)
+# and parameter checks.
 slungload_add_gtest(test_model_oracles SOURCES test_model_oracles.cpp)
 slungload_add_gtest(test_params SOURCES test_params.cpp)
+slungload_add_gtest(test_model_jacobian SOURCES test_model_jacobian.cpp)

@@ -7,7 +7,8 @@
 //                  StateMat& A, InputMat& B) const;      // A = dx_next/dx, B = dx_next/du
 // SlungLoadDiscrete implements it for the slung-load model at a fixed period dt with the
 // input held over the period (zero-order hold). A and B are the EXACT derivatives of step()
-// (forward-mode autodiff through the model, then the chain rule of the step), so the LQR
+// (the closed-form acceleration Jacobian of model_jacobian.hpp, then the chain rule of the
+// step; RK4: forward-mode autodiff through the four stages), so the LQR
 // (at the trim) and the iLQR (along a trajectory) linearise the very discrete dynamics the
 // iLQR rolls out. This is the only place where continuous time becomes discrete time.
 //
@@ -18,28 +19,28 @@
 //         dq+/dq  = I + h^2 Aq,  dq+/dqd  = h (I + h Av),  dq+/du  = h^2 Bu
 //   kRk4:  classical RK4, Jacobian by autodiff through the four stages (about 4x the cost).
 // The continuous Jacobians use the model's translation invariance: qdd does not depend on
-// xi_P or xi_P_dot (their columns are exactly zero), so 28 derivative directions suffice.
+// xi_P or xi_P_dot (their columns are exactly zero): 13 x 28 entries (model_jacobian.hpp).
 #include <Eigen/Core>
 #include <unsupported/Eigen/AutoDiff>
 
 #include "slungload/model.hpp"
+#include "slungload/model_jacobian.hpp"
 
 namespace slungload {
 
 /// Forward-mode scalar with one derivative direction per entry of (x, u).
 using AutoDiffXU = Eigen::AutoDiffScalar<Eigen::Matrix<double, kNx + kNu, 1>>;
 
-/// Number of (q, qdot, u) entries the accelerations depend on: q[3..12], qd[3..12], u.
-constexpr int kNumAccelInputs = 2 * (kNq - 3) + kNu;
 using AutoDiffAccel = Eigen::AutoDiffScalar<Eigen::Matrix<double, kNumAccelInputs, 1>>;
 
 using MatrixQQ = Eigen::Matrix<double, kNq, kNq>;
 using MatrixQU = Eigen::Matrix<double, kNq, kNu>;
 
-/// qdd(q, qd, u) and its exact partial derivatives Aq = dqdd/dq, Av = dqdd/dqd, Bu = dqdd/du.
-inline void acceleration_jacobians(const Params& p, const VectorQ& q, const VectorQ& qd,
-                                   const VectorU& u, VectorQ& qdd, MatrixQQ& Aq, MatrixQQ& Av,
-                                   MatrixQU& Bu) {
+/// The acceleration Jacobian of model_jacobian.hpp by forward-mode autodiff (28 directions
+/// through accelerations()): the independent oracle of the closed form, about 10x its cost.
+inline void acceleration_jacobian_autodiff(const Params& p, const VectorQ& q, const VectorQ& qd,
+                                           const VectorU& u, VectorQ& qdd,
+                                           AccelJacobian<double>& J) {
   VecQ<AutoDiffAccel> qa, qda, qdda;
   VecU<AutoDiffAccel> ua;
   for (int i = 0; i < kNq; ++i) {
@@ -48,25 +49,34 @@ inline void acceleration_jacobians(const Params& p, const VectorQ& q, const Vect
     qda(i).value() = qd(i);
     qda(i).derivatives().setZero();
     if (i >= 3) {
-      qa(i).derivatives()(i - 3) = 1.0;
-      qda(i).derivatives()(kNq - 3 + i - 3) = 1.0;
+      qa(i).derivatives()(jac_q(i)) = 1.0;
+      qda(i).derivatives()(jac_qd(i)) = 1.0;
     }
   }
   for (int j = 0; j < kNu; ++j) {
     ua(j).value() = u(j);
     ua(j).derivatives().setZero();
-    ua(j).derivatives()(2 * (kNq - 3) + j) = 1.0;
+    ua(j).derivatives()(jac_u(j)) = 1.0;
   }
   accelerations<AutoDiffAccel>(p, qa, qda, ua, qdda);
-  Aq.leftCols<3>().setZero();
-  Av.leftCols<3>().setZero();
   for (int i = 0; i < kNq; ++i) {
     qdd(i) = qdda(i).value();
-    const auto& d = qdda(i).derivatives();
-    Aq.row(i).tail<kNq - 3>() = d.segment<kNq - 3>(0).transpose();
-    Av.row(i).tail<kNq - 3>() = d.segment<kNq - 3>(kNq - 3).transpose();
-    Bu.row(i) = d.tail<kNu>().transpose();
+    J.row(i) = qdda(i).derivatives().transpose();
   }
+}
+
+/// qdd(q, qd, u) and its exact partial derivatives Aq = dqdd/dq, Av = dqdd/dqd, Bu = dqdd/du
+/// (the closed form of model_jacobian.hpp spread into square blocks).
+inline void acceleration_jacobians(const Params& p, const VectorQ& q, const VectorQ& qd,
+                                   const VectorU& u, VectorQ& qdd, MatrixQQ& Aq, MatrixQQ& Av,
+                                   MatrixQU& Bu) {
+  AccelJacobian<double> J;
+  acceleration_jacobian<double>(p, q, qd, u, qdd, J);
+  Aq.leftCols<3>().setZero();
+  Av.leftCols<3>().setZero();
+  Aq.rightCols<kNq - 3>() = J.leftCols<kNq - 3>();
+  Av.rightCols<kNq - 3>() = J.middleCols<kNq - 3>(kNq - 3);
+  Bu = J.rightCols<kNu>();
 }
 
 /// xdot = F(x, u) in double.
@@ -189,17 +199,12 @@ class SlungLoadDiscrete {
     const double h = dt_;
     VectorQ q, qd, qdd;
     split_state<VectorX, double>(x, q, qd);
-    MatrixQQ Aq, Av;
-    MatrixQU Bu;
-    acceleration_jacobians(params_, q, qd, u, qdd, Aq, Av, Bu);
+    acceleration_jacobian<double>(params_, q, qd, u, qdd, c.J);
     for (int i = 0; i < kNq; ++i) {
       const double qd_next = qd(i) + h * qdd(i);
       x_next(x_vel(i)) = qd_next;
       x_next(x_pos(i)) = q(i) + h * qd_next;
     }
-    c.J.leftCols<kNq - 3>() = Aq.rightCols<kNq - 3>();
-    c.J.middleCols<kNq - 3>(kNq - 3) = Av.rightCols<kNq - 3>();
-    c.J.rightCols<kNu>() = Bu;
   }
 
   /// A, B of the semi-implicit Euler step from the acceleration Jacobian (see the top):

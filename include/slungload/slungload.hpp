@@ -4,6 +4,7 @@
 #include "slungload/params.hpp"
 #include "slungload/kinematics.hpp"
 #include "slungload/model.hpp"
+#include "slungload/model_jacobian.hpp"
 #include "slungload/discrete.hpp"
 #include "slungload/riccati.hpp"
 #include "slungload/weights.hpp"

@@ -1,0 +1,141 @@
+// The closed-form acceleration Jacobian (model_jacobian.hpp) against two independent oracles:
+//  * forward-mode autodiff through accelerations() (28 dual directions): agreement to
+//    round-off, entry by entry relative to the Jacobian's scale, at random states far from the
+//    trim, for both rotor drag models and for two unequal quadrotors (so a swapped index or a
+//    per-quadrotor parameter read from the wrong quadrotor shows);
+//  * the structural zeros the closed form relies on (attitude rows free of the rope and of
+//    the other quadrotor, translational rows free of the attitude rates): the autodiff
+//    Jacobian has exact zeros there.
+// The value qdd must equal accelerations() bit for bit (the same code computes it).
+// The float instantiation is compared with the double one (single-precision round-off).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "slungload/discrete.hpp"
+#include "slungload/model_jacobian.hpp"
+#include "support/fixtures.hpp"
+
+namespace {
+using namespace slungload;
+
+Params unequal_params(RotorDragModel drag) {
+  Params p;
+  p.drag_model = drag;
+  p.payload_mass = 0.31;
+  p.quad[1].mass = 0.62;
+  p.quad[1].rope_length = 1.3;
+  p.quad[1].arm_length = 0.21;
+  p.quad[1].inertia = {5.1e-3, 4.0e-3, 9.3e-3};
+  return p;
+}
+
+// A random state: angles within +-0.6 rad of the hover configuration, rates within +-2 rad/s
+// (payload velocity +-2 m/s), rotor speeds 200..900 rad/s.
+void random_point(std::mt19937& rng, VectorQ& q, VectorQ& qd, VectorU& u) {
+  std::uniform_real_distribution<double> ang(-0.6, 0.6), rate(-2.0, 2.0), w(200.0, 900.0);
+  const VectorX xh = fixtures::hover_configuration();
+  for (int i = 0; i < kNq; ++i) {
+    q(i) = xh(x_pos(i)) + ang(rng);
+    qd(i) = rate(rng);
+  }
+  for (int j = 0; j < kNu; ++j) u(j) = w(rng);
+}
+
+class ModelJacobian : public ::testing::TestWithParam<RotorDragModel> {};
+
+TEST_P(ModelJacobian, ClosedFormMatchesAutodiffToRoundOff) {
+  std::mt19937 rng(7);
+  for (const Params& p : {unequal_params(GetParam()), [] {
+                            Params d;
+                            return d;
+                          }()}) {
+    Params pp = p;
+    pp.drag_model = GetParam();
+    double worst = 0.0;
+    for (int trial = 0; trial < 200; ++trial) {
+      VectorQ q, qd, qdd_cf, qdd_ad, qdd_ref;
+      VectorU u;
+      random_point(rng, q, qd, u);
+      AccelJacobian<double> Jcf, Jad;
+      acceleration_jacobian<double>(pp, q, qd, u, qdd_cf, Jcf);
+      acceleration_jacobian_autodiff(pp, q, qd, u, qdd_ad, Jad);
+      accelerations<double>(pp, q, qd, u, qdd_ref);
+      ASSERT_TRUE((qdd_cf.array() == qdd_ref.array()).all()) << "trial " << trial;
+      // scale of each row: the largest autodiff entry of the row (its magnitude is set by
+      // thrust over inertia, gravity over rope length, ...; the entries are sums of terms of
+      // that size, so round-off is ~eps x row scale x a few dozen operations)
+      for (int i = 0; i < kNq; ++i) {
+        const double scale = 1.0 + Jad.row(i).cwiseAbs().maxCoeff();
+        for (int c = 0; c < kNumAccelInputs; ++c) {
+          const double err = std::abs(Jcf(i, c) - Jad(i, c)) / scale;
+          worst = std::max(worst, err);
+          ASSERT_LE(err, 1e-12) << "row " << i << " column " << c << " trial " << trial
+                                << ": closed form " << Jcf(i, c) << " autodiff " << Jad(i, c);
+        }
+      }
+    }
+    std::printf("worst relative difference: %.2e\n", worst);
+  }
+}
+
+TEST_P(ModelJacobian, StructuralZerosHoldInTheAutodiffJacobian) {
+  const Params p = unequal_params(GetParam());
+  std::mt19937 rng(11);
+  VectorQ q, qd, qdd;
+  VectorU u;
+  random_point(rng, q, qd, u);
+  AccelJacobian<double> J;
+  acceleration_jacobian_autodiff(p, q, qd, u, qdd, J);
+  for (int k = 0; k < kNumQuads; ++k) {
+    const int other = 1 - k;
+    for (int r = 0; r < 3; ++r) {
+      const int row = qi::eta(k) + r;
+      // attitude rows: no rope angle or rate, no yaw, nothing of the other quadrotor
+      for (int i = 3; i < kNq; ++i) {
+        const bool own_attitude = i >= qi::eta(k) && i < qi::eta(k) + 3;
+        if (!own_attitude || i == qi::eta(k) + 2) {
+          EXPECT_EQ(J(row, jac_q(i)), 0.0) << row << " q" << i;
+        }
+        if (!own_attitude) {
+          EXPECT_EQ(J(row, jac_qd(i)), 0.0) << row << " qd" << i;
+        }
+      }
+      for (int j = 0; j < kRotorsPerQuad; ++j) EXPECT_EQ(J(row, jac_u(u_rotor(other, j))), 0.0);
+    }
+  }
+  const int trans_rows[7] = {0, 1, 2, qi::alpha(0), qi::beta(0), qi::alpha(1), qi::beta(1)};
+  for (int row : trans_rows)
+    for (int k = 0; k < kNumQuads; ++k)
+      for (int r = 0; r < 3; ++r) EXPECT_EQ(J(row, jac_qd(qi::eta(k) + r)), 0.0) << row;
+}
+
+TEST_P(ModelJacobian, FloatInstantiationAgreesWithDouble) {
+  const Params p = unequal_params(GetParam());
+  std::mt19937 rng(3);
+  for (int trial = 0; trial < 50; ++trial) {
+    VectorQ q, qd, qdd;
+    VectorU u;
+    random_point(rng, q, qd, u);
+    AccelJacobian<double> Jd;
+    acceleration_jacobian<double>(p, q, qd, u, qdd, Jd);
+    VecQ<float> qf = q.cast<float>(), qdf = qd.cast<float>(), qddf;
+    VecU<float> uf = u.cast<float>();
+    AccelJacobian<float> Jf;
+    acceleration_jacobian<float>(p, qf, qdf, uf, qddf, Jf);
+    for (int i = 0; i < kNq; ++i) {
+      const double scale = 1.0 + Jd.row(i).cwiseAbs().maxCoeff();
+      // float inputs are rounded (relative 6e-8 of rotor speeds ~1e3 and angles ~1): the
+      // Jacobian moves by ~1e-6 of its scale at most; 1e-4 leaves margin for cancellation
+      EXPECT_LE((Jf.row(i).cast<double>() - Jd.row(i)).cwiseAbs().maxCoeff() / scale, 1e-4)
+          << "row " << i;
+    }
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(DragModels, ModelJacobian,
+                         ::testing::Values(RotorDragModel::kPaperHubForces,
+                                           RotorDragModel::kPureYawTorque));
+
+}  // namespace
