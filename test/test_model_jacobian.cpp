@@ -8,6 +8,8 @@
 //    Jacobian has exact zeros there.
 // The value qdd must equal accelerations() bit for bit (the same code computes it).
 // The float instantiation is compared with the double one (single-precision round-off).
+// The structured LQ products of the semi-implicit Euler step (discrete.hpp lq_products,
+// lq_gradient) against the dense [A B]^T P [A B] and [A B]^T p with A, B from the cache.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -130,6 +132,52 @@ TEST_P(ModelJacobian, FloatInstantiationAgreesWithDouble) {
       // Jacobian moves by ~1e-6 of its scale at most; 1e-4 leaves margin for cancellation
       EXPECT_LE((Jf.row(i).cast<double>() - Jd.row(i)).cwiseAbs().maxCoeff() / scale, 1e-4)
           << "row " << i;
+    }
+  }
+}
+
+TEST_P(ModelJacobian, StructuredLqProductsMatchTheDenseProducts) {
+  const Params p = unequal_params(GetParam());
+  std::mt19937 rng(5);
+  std::normal_distribution<double> nd(0.0, 1.0);
+  for (double dt : {1e-3, 1e-2}) {
+    const SlungLoadDiscrete model(p, dt);
+    for (int trial = 0; trial < 20; ++trial) {
+      VectorQ q, qd;
+      VectorU u;
+      random_point(rng, q, qd, u);
+      VectorX x, xn;
+      join_state<double>(q, qd, x);
+      SlungLoadDiscrete::LinearizationCache c;
+      model.linearize_to_cache(x, u, xn, c);
+      MatrixXX A;
+      MatrixXU B;
+      model.linearization_from_cache(c, A, B);
+      // a random symmetric positive definite P with entries of mixed magnitude, and a p
+      Eigen::Matrix<double, kNx, kNx> G;
+      for (int i = 0; i < kNx; ++i)
+        for (int j = 0; j < kNx; ++j) G(i, j) = nd(rng) * std::pow(10.0, (i + j) % 4);
+      MatrixXX P = G * G.transpose();
+      for (int j = 0; j < kNx; ++j)
+        for (int i = j + 1; i < kNx; ++i) P(j, i) = P(i, j);
+      VectorX pv;
+      for (int i = 0; i < kNx; ++i) pv(i) = nd(rng) * 100.0;
+      SlungLoadDiscrete::LqHessian H;
+      SlungLoadDiscrete::LqGradient g, g2;
+      model.lq_products(c, P, pv, H, g);
+      model.lq_gradient(c, pv, g2);
+      Eigen::Matrix<double, kNx, kNx + kNu> AB;
+      AB << A, B;
+      const SlungLoadDiscrete::LqHessian Hd = AB.transpose() * P * AB;
+      const SlungLoadDiscrete::LqGradient gd = AB.transpose() * pv;
+      ASSERT_TRUE(H == H.transpose()) << "H must be exactly symmetric";
+      ASSERT_TRUE(g == g2);
+      // scale: |A|^2 |P| bounds every entry's summands
+      const double scale_h = AB.cwiseAbs().maxCoeff() * AB.cwiseAbs().maxCoeff() *
+                             P.cwiseAbs().maxCoeff() * kNx;
+      const double scale_g = AB.cwiseAbs().maxCoeff() * pv.cwiseAbs().maxCoeff() * kNx;
+      EXPECT_LE((H - Hd).cwiseAbs().maxCoeff() / scale_h, 1e-14) << "dt " << dt;
+      EXPECT_LE((g - gd).cwiseAbs().maxCoeff() / scale_g, 1e-14) << "dt " << dt;
     }
   }
 }

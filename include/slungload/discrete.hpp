@@ -228,6 +228,94 @@ class SlungLoadDiscrete {
     }
   }
 
+  // ---- optional part of the contract: structured LQ products from the cache ---------------
+  // A model with the cache may also provide, for a symmetric P (n x n) and p (n),
+  //   lq_products(c, P, p, H, g):  H = [A B]^T P [A B]  ((n+m) x (n+m), exactly symmetric),
+  //                                g = [A B]^T p
+  //   lq_gradient(c, p, g):        g = [A B]^T p
+  // which the iLQR backward pass uses instead of forming A and B (ilqr.hpp). For the
+  // semi-implicit Euler step, in (q, qdot) block order, [A B] = L Z with
+  //   L = [I  hI; 0  I],   Z = [I 0 0; 0 I 0] + [0; C],   C = h [Aq Av Bu] = h J (13 x 28 active)
+  // so with Pt = L^T P L = [P11, h P11 + P12; h P11 + P21, h^2 P11 + h (P12 + P21) + P22]
+  // and Y = Pt(:, qdot) C (26 x 28):
+  //   H = [Pt 0; 0 0] + [Y; 0] + [Y; 0]^T + C^T Y(qdot, :),   g = [L^T p; 0] + C^T (L^T p)(qdot)
+  // about 19,000 multiply-adds against 53,000 for the dense [A B]^T P [A B].
+  using LqHessian = Eigen::Matrix<double, kNx + kNu, kNx + kNu>;
+  using LqGradient = Eigen::Matrix<double, kNx + kNu, 1>;
+
+  void lq_products(const LinearizationCache& c, const MatrixXX& P, const VectorX& p,
+                   LqHessian& H, LqGradient& g) const {
+    constexpr int n = kNq, na = kNumAccelInputs;
+    const double h = dt_;
+    Eigen::Matrix<double, n, n> P11, P12, P22;
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i) {
+        P11(i, j) = P(x_pos(i), x_pos(j));
+        P12(i, j) = P(x_pos(i), x_vel(j));
+        P22(i, j) = P(x_vel(i), x_vel(j));
+      }
+    // Pt = L^T P L (P symmetric: P21 = P12^T)
+    Eigen::Matrix<double, n, n> Pt12 = P12;
+    Pt12.noalias() += h * P11;
+    Eigen::Matrix<double, n, n> Pt22 = P22;
+    Pt22.noalias() += (h * h) * P11;
+    Pt22.noalias() += h * (P12 + P12.transpose());
+    const Eigen::Matrix<double, n, na> C = h * c.J;
+    Eigen::Matrix<double, n, na> Yq, Yv;
+    Yq.noalias() = Pt12.lazyProduct(C);  // rows q of Pt(:, qdot) C
+    Yv.noalias() = Pt22.lazyProduct(C);  // rows qdot
+    Eigen::Matrix<double, na, na> Wm;
+    Wm.noalias() = C.transpose().lazyProduct(Yv);
+    // block-order index of the active column a of C
+    const auto out_index = [](int a) {
+      return a < n - 3 ? x_pos(a + 3) : a < 2 * (n - 3) ? x_vel(a - (n - 3) + 3) : kNx + (a - 2 * (n - 3));
+    };
+    H.setZero();
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i) {
+        H(x_pos(i), x_pos(j)) = P11(i, j);
+        H(x_pos(i), x_vel(j)) = Pt12(i, j);
+        H(x_vel(i), x_pos(j)) = Pt12(j, i);
+        H(x_vel(i), x_vel(j)) = Pt22(i, j);
+      }
+    for (int a = 0; a < na; ++a) {
+      const int ca = out_index(a);
+      for (int i = 0; i < n; ++i) {
+        H(x_pos(i), ca) += Yq(i, a);
+        H(ca, x_pos(i)) += Yq(i, a);
+        H(x_vel(i), ca) += Yv(i, a);
+        H(ca, x_vel(i)) += Yv(i, a);
+      }
+    }
+    for (int b = 0; b < na; ++b) {  // lower triangle of C^T Yv, mirrored: H exactly symmetric
+      const int cb = out_index(b);
+      H(cb, cb) += Wm(b, b);
+      for (int a = b + 1; a < na; ++a) {
+        const int ca = out_index(a);
+        H(ca, cb) += Wm(a, b);
+        H(cb, ca) = H(ca, cb);
+      }
+    }
+    lq_gradient(c, p, g);
+  }
+
+  void lq_gradient(const LinearizationCache& c, const VectorX& p, LqGradient& g) const {
+    constexpr int n = kNq;
+    const double h = dt_;
+    Eigen::Matrix<double, n, 1> pv;
+    for (int i = 0; i < n; ++i) {
+      g(x_pos(i)) = p(x_pos(i));
+      pv(i) = h * p(x_pos(i)) + p(x_vel(i));
+      g(x_vel(i)) = pv(i);
+    }
+    const Eigen::Matrix<double, kNumAccelInputs, 1> w = h * (c.J.transpose().lazyProduct(pv));
+    for (int i = 3; i < n; ++i) {
+      g(x_pos(i)) += w(jac_q(i));
+      g(x_vel(i)) += w(jac_qd(i));
+    }
+    for (int j = 0; j < kNu; ++j) g(kNx + j) = w(jac_u(j));
+  }
+
  private:
   void linearize_rk4(const VectorX& x, const VectorU& u, VectorX& x_next, MatrixXX& A,
                      MatrixXU& B) const {

@@ -75,6 +75,12 @@ struct HasLinearizationCache : std::false_type {};
 template <class M>
 struct HasLinearizationCache<M, std::void_t<typename M::LinearizationCache>> : std::true_type {};
 struct NoLinearizationCache {};
+/// Whether the model also offers the structured products lq_products / lq_gradient.
+template <class M, class = void>
+struct HasLqProducts : std::false_type {};
+template <class M>
+struct HasLqProducts<M, std::void_t<typename M::LqHessian, typename M::LqGradient>>
+    : std::true_type {};
 template <class M, bool = HasLinearizationCache<M>::value>
 struct LinearizationCacheOf {
   using type = NoLinearizationCache;
@@ -102,6 +108,9 @@ class Ilqr {
   static_assert(std::is_same<typename Model::InputMat, InputMat>::value, "InputMat: n x m double");
   static constexpr bool kHasCompactCache = detail::HasLinearizationCache<Model>::value;
   using CompactCache = typename detail::LinearizationCacheOf<Model>::type;
+  static constexpr bool kHasLqProducts = kHasCompactCache && detail::HasLqProducts<Model>::value;
+  using LqHessian = Eigen::Matrix<double, kN + kM, kN + kM>;
+  using LqGradient = Eigen::Matrix<double, kN + kM, 1>;
 
   /// How the linearisation along the trajectory is kept between backward passes.
   enum class CacheMode { kNone = 0, kCompact, kFull };
@@ -410,6 +419,11 @@ class Ilqr {
     return -(alpha * last_backward_.dV1 + alpha * alpha * last_backward_.dV2);
   }
 
+  /// The line search's closed-loop trial rollout at step alpha with the gains of the last
+  /// backward pass, into the trial arrays (the trajectory and the cache are unchanged);
+  /// returns its cost (NaN when it diverges). For benchmarks and diagnostics.
+  double trial_rollout(double alpha) { return rollout_closed_loop(alpha); }
+
   // ---- results --------------------------------------------------------------------------------
 
   IlqrStatus status() const { return stats_.status; }
@@ -602,6 +616,52 @@ class Ilqr {
     ++stats_.linearizations;
   }
 
+  /// The compact cache of knot i of the current trajectory (linearised when not cached; with
+  /// no cache into a scratch cache). Only for models with the compact cache.
+  const CompactCache& knot_cache(std::size_t i) {
+    if constexpr (kHasCompactCache) {
+      if (cache_mode_ == CacheMode::kCompact) {
+        if (static_cast<int>(i) < cached_from_) {
+          model_.linearize_to_cache(x_[i], u_[i], x_next_, compact_cache_[i]);
+          ++stats_.linearizations;
+        }
+        return compact_cache_[i];
+      }
+      model_.linearize_to_cache(x_[i], u_[i], x_next_, scratch_cache_);
+      ++stats_.linearizations;
+    }
+    return scratch_cache_;
+  }
+  const CompactCache& current_cache(std::size_t i) const {
+    return cache_mode_ == CacheMode::kCompact ? compact_cache_[i] : scratch_cache_;
+  }
+
+  /// qf_ at knot i from the model's structured products with P_, p_.
+  void structured_q_function(std::size_t i) {
+    if constexpr (kHasLqProducts) {
+      model_.lq_products(current_cache(i), P_, p_, lq_H_, lq_g_);
+      riccati_q_function_from_products<kN, kM, double>(lq_H_, lq_g_, Q_, lux_zero_, R_, lx_, lu_,
+                                                       qf_);
+    } else {
+      (void)i;
+    }
+  }
+
+  /// riccati_expected_change at knot i with A^T p0, B^T p0 from the model's lq_gradient.
+  void structured_expected_change(std::size_t i, double& d1, double& d2) {
+    if constexpr (kHasLqProducts) {
+      model_.lq_gradient(current_cache(i), p0_, lq_g_);
+      const StateVec ATp0 = lq_g_.template head<kN>();
+      const InputVec BTp0 = lq_g_.template tail<kM>();
+      riccati_expected_change_from_products<kN, kM, double>(ATp0, BTp0, lx_, lu_, qf_, K_[i],
+                                                            k_[i], p0_, d1, d2);
+    } else {
+      (void)i;
+      (void)d1;
+      (void)d2;
+    }
+  }
+
   /// Regularisation scale s (see IlqrRegularization): max(floor, max_i |M_ii|) or 1.
   template <typename Derived>
   double regularization_scale(const Eigen::MatrixBase<Derived>& M) const {
@@ -622,9 +682,15 @@ class Ilqr {
     p0_ = p_;
     const bool use_box = bounded_ && !unconstrained_pass;
     const bool state_reg = options_.regularization == IlqrRegularization::kState;
+    // structured products (discrete.hpp lq_products) when the model offers them; the state
+    // regularisation needs A and B themselves and takes the dense path
+    const bool structured = kHasLqProducts && model_compact_cacheable() && !state_reg;
     for (int t = horizon_ - 1; t >= 0; --t) {
       const std::size_t i = idx(t);
-      linearize_knot(i);
+      if (structured)
+        knot_cache(i);
+      else
+        linearize_knot(i);
       if (t < cached_from_ && cache_mode_ != CacheMode::kNone) cached_from_ = t;
       e_ = x_[i] - xref_[i];
       du_ = u_[i] - uref_[i];
@@ -637,7 +703,10 @@ class Ilqr {
       }
       // regularisation of P+ (state) needs P+ before the Q-function consumes it
       const double mu_s = state_reg ? mu * regularization_scale(P_) : 0.0;
-      riccati_q_function<kN, kM, double>(A_, B_, P_, p_, Q_, lux_zero_, R_, lx_, lu_, qf_, ws_);
+      if (structured)
+        structured_q_function(i);
+      else
+        riccati_q_function<kN, kM, double>(A_, B_, P_, p_, Q_, lux_zero_, R_, lx_, lu_, qf_, ws_);
       // regularised Hessians Huu_, Hux_ for the gains (Tassa 2012; see ilqr_types.hpp)
       Huu_ = qf_.Quu;
       Hux_ = qf_.Qux;
@@ -672,8 +741,11 @@ class Ilqr {
         }
       }
       // expected change of the LQ model under du = K dx + alpha k (riccati.hpp)
-      riccati_expected_change<kN, kM, double>(A_, B_, lx_, lu_, qf_, K_[i], k_[i], p0_, r.dV1,
-                                              r.dV2);
+      if (structured)
+        structured_expected_change(i, r.dV1, r.dV2);
+      else
+        riccati_expected_change<kN, kM, double>(A_, B_, lx_, lu_, qf_, K_[i], k_[i], p0_, r.dV1,
+                                                r.dV2);
       riccati_value<kN, kM, double>(qf_, K_[i], k_[i], P_, p_);
       const double ff = k_[i].template lpNorm<Eigen::Infinity>() /
                         (1.0 + u_[i].template lpNorm<Eigen::Infinity>());
@@ -710,6 +782,9 @@ class Ilqr {
   // linearisation cache: knots t >= cached_from_ of the current trajectory are cached
   CacheMode cache_mode_ = CacheMode::kNone;
   AlignedVector<CompactCache> compact_cache_;
+  CompactCache scratch_cache_{};  ///< the knot's cache when no cache is kept
+  LqHessian lq_H_;
+  LqGradient lq_g_;
   AlignedVector<StateMat> A_cache_;
   AlignedVector<InputMat> B_cache_;
   int cached_from_ = 0;

@@ -74,6 +74,25 @@ inline void riccati_q_function(const Eigen::MatrixBase<DA>& A, const Eigen::Matr
   qf.Qu.noalias() = lu + B.transpose() * p_next;
 }
 
+/// Q-function terms from model-computed products H = [A B]^T P+ [A B] and g = [A B]^T p+
+/// (the structured path of discrete.hpp's lq_products): the same Q-function as
+/// riccati_q_function without forming A and B.
+template <int N, int M, typename S>
+inline void riccati_q_function_from_products(const Eigen::Matrix<S, N + M, N + M>& H,
+                                             const Eigen::Matrix<S, N + M, 1>& g,
+                                             const Eigen::Matrix<S, N, N>& lxx,
+                                             const Eigen::Matrix<S, M, N>& lux,
+                                             const Eigen::Matrix<S, M, M>& luu,
+                                             const Eigen::Matrix<S, N, 1>& lx,
+                                             const Eigen::Matrix<S, M, 1>& lu,
+                                             QFunction<N, M, S>& qf) {
+  qf.Qxx = lxx + H.template topLeftCorner<N, N>();
+  qf.Qux = lux + H.template bottomLeftCorner<M, N>();
+  qf.Quu = luu + H.template bottomRightCorner<M, M>();
+  qf.Qx = lx + g.template head<N>();
+  qf.Qu = lu + g.template tail<M>();
+}
+
 /// Unconstrained gains K = -(Quu + mu I)^-1 Qux, k = -(Quu + mu I)^-1 Qu.
 template <int N, int M, typename S>
 inline RiccatiStatus riccati_gains(const QFunction<N, M, S>& qf, S mu,
@@ -108,14 +127,21 @@ template <int N, int M, typename S>
 inline void riccati_value(const QFunction<N, M, S>& qf, const Eigen::Matrix<S, M, N>& K,
                           const Eigen::Matrix<S, M, 1>& k, Eigen::Matrix<S, N, N>& P,
                           Eigen::Matrix<S, N, 1>& p) {
-  const Eigen::Matrix<S, M, N> QuuK = qf.Quu * K;
-  P = qf.Qxx;
-  P.noalias() += K.transpose() * (QuuK + qf.Qux);
-  P.noalias() += qf.Qux.transpose() * K;
-  symmetrize_lower_to_upper(P);
+  // K^T Quu K + K^T Qux + Qux^T K = K^T G + G^T K with G = 1/2 Quu K + Qux: one m x n by
+  // n x m product instead of two, and P(i, j) = sym(Qxx)(i, j) + (KtG(i, j) + KtG(j, i)) is
+  // the same sum for (j, i), so P == P^T exactly. Small fixed sizes: coefficient-based
+  // (lazy) products, which the profile shows beat Eigen's blocked GEMM here.
+  Eigen::Matrix<S, M, N> G = qf.Qux;
+  G.noalias() += S(0.5) * qf.Quu.lazyProduct(K);
+  Eigen::Matrix<S, N, N> KtG;
+  KtG.noalias() = K.transpose().lazyProduct(G);
+  for (int j = 0; j < N; ++j)
+    for (int i = 0; i < N; ++i)
+      P(i, j) = S(0.5) * (qf.Qxx(i, j) + qf.Qxx(j, i)) + (KtG(i, j) + KtG(j, i));
   p = qf.Qx;
-  p.noalias() += K.transpose() * (qf.Quu * k + qf.Qu);
-  p.noalias() += qf.Qux.transpose() * k;
+  const Eigen::Matrix<S, M, 1> w = qf.Quu.lazyProduct(k) + qf.Qu;
+  p.noalias() += K.transpose().lazyProduct(w);
+  p.noalias() += qf.Qux.transpose().lazyProduct(k);
 }
 
 /// One step of the expected-change (costate) recursion of the iLQR line search, at the knot
@@ -131,7 +157,25 @@ inline void riccati_value(const QFunction<N, M, S>& qf, const Eigen::Matrix<S, M
 /// (Qu = lu + B^T p+ from qf, Quu unregularised). Tassa's  alpha sum k^T Qu
 /// + alpha^2/2 sum k^T Quu k  is the special case p1 = 0, which holds only for unclamped,
 /// unregularised gains. Call at t = N-1 .. 0 with p0 = p_N (the terminal gradient) before the
-/// first call; p0 is updated in place to the knot's p0_t.
+/// first call; p0 is updated in place to the knot's p0_t. This form takes ATp0 = A^T p0+ and
+/// BTp0 = B^T p0+ (from a model's structured products); the next one forms them.
+template <int N, int M, typename S>
+inline void riccati_expected_change_from_products(const Eigen::Matrix<S, N, 1>& ATp0,
+                                                  const Eigen::Matrix<S, M, 1>& BTp0,
+                                                  const Eigen::Matrix<S, N, 1>& lx,
+                                                  const Eigen::Matrix<S, M, 1>& lu,
+                                                  const QFunction<N, M, S>& qf,
+                                                  const Eigen::Matrix<S, M, N>& K,
+                                                  const Eigen::Matrix<S, M, 1>& k,
+                                                  Eigen::Matrix<S, N, 1>& p0, S& d1, S& d2) {
+  const Eigen::Matrix<S, M, 1> Qu0 = lu + BTp0;
+  p0 = lx + ATp0;
+  p0.noalias() += K.transpose().lazyProduct(Qu0);
+  d1 += k.dot(Qu0);
+  d2 += k.dot(qf.Qu - Qu0) + S(0.5) * k.dot(qf.Quu * k);
+}
+
+/// riccati_expected_change with A^T p0+ and B^T p0+ formed here from A and B.
 template <int N, int M, typename S, typename DA, typename DB>
 inline void riccati_expected_change(const Eigen::MatrixBase<DA>& A,
                                     const Eigen::MatrixBase<DB>& B,
@@ -141,14 +185,11 @@ inline void riccati_expected_change(const Eigen::MatrixBase<DA>& A,
                                     const Eigen::Matrix<S, M, N>& K,
                                     const Eigen::Matrix<S, M, 1>& k,
                                     Eigen::Matrix<S, N, 1>& p0, S& d1, S& d2) {
-  Eigen::Matrix<S, M, 1> Qu0 = lu;
-  Qu0.noalias() += B.transpose().lazyProduct(p0);
-  Eigen::Matrix<S, N, 1> Qx0 = lx;
-  Qx0.noalias() += A.transpose().lazyProduct(p0);
-  p0 = Qx0;
-  p0.noalias() += K.transpose().lazyProduct(Qu0);
-  d1 += k.dot(Qu0);
-  d2 += k.dot(qf.Qu - Qu0) + S(0.5) * k.dot(qf.Quu * k);
+  Eigen::Matrix<S, M, 1> BTp0;
+  BTp0.noalias() = B.transpose().lazyProduct(p0);
+  Eigen::Matrix<S, N, 1> ATp0;
+  ATp0.noalias() = A.transpose().lazyProduct(p0);
+  riccati_expected_change_from_products<N, M, S>(ATp0, BTp0, lx, lu, qf, K, k, p0, d1, d2);
 }
 
 }  // namespace slungload

@@ -1,0 +1,93 @@
+// One MPC replan (mpc.hpp): 100 knots of 10 ms, one real-time iteration (linearisation of
+// the horizon, backward pass with the box QP, forward pass / line search, plan copy), measured
+// inside a closed loop so every replan starts from a shifted warm start at a real state.
+//
+// Scenario: the default spiral from the hover trim; the plant is the discrete model at 1 ms
+// (DiscretePlant), the MPC is called every 1 ms and replans every 10 ms. One benchmark
+// iteration = one replan period (10 control calls and 10 plant steps); the time reported
+// (manual time) is the replan call alone. Counters: replan median / p99 / max [us] over the
+// run, iterations per replan, the MPC's whole workspace and the solver's bytes per knot.
+// Target (issue 8): median <= 1 ms, p99 <= 1.5 ms on one core.
+#include <benchmark/benchmark.h>
+
+#include <algorithm>
+#include <chrono>
+#include <memory>
+#include <vector>
+
+#include "slungload/dare.hpp"
+#include "slungload/discrete_plant.hpp"
+#include "slungload/hover.hpp"
+#include "slungload/lqr.hpp"
+#include "slungload/mpc.hpp"
+#include "slungload/reference.hpp"
+#include "slungload/weights.hpp"
+
+namespace {
+using namespace slungload;
+using Clock = std::chrono::steady_clock;
+
+void BM_MpcReplan(benchmark::State& st) {
+  const Params p;
+  const HoverTrim tr = symmetric_hover_trim(p);
+  const SlungLoadDiscrete plant_model(p, 1e-3), knot_model(p, 0.01);
+  auto dare = std::make_unique<SlungLoadDareSolver>();
+  SlungLoadLqr knot_lqr;
+  if (design_lqr(knot_lqr, knot_model, tr.x, tr.u, TrackingWeights{}, *dare) != DareStatus::kOk) {
+    st.SkipWithError("DARE failed");
+    return;
+  }
+  MatrixXX Qf = knot_lqr.dare().P;
+  Qf = (0.5 * (Qf + Qf.transpose())).eval();
+  MpcOptions o;
+  o.horizon = static_cast<int>(st.range(0));
+  auto mpc = std::make_unique<Mpc<SlungLoadDiscrete>>(knot_model, o);
+  const TrackingWeights w;
+  mpc->set_weights(state_weight_matrix(w), input_weight_matrix(w), Qf);
+  mpc->set_input_bounds(VectorU::Constant(p.rotor_speed_min), VectorU::Constant(p.rotor_speed_max));
+  const SpiralReference spiral;
+  mpc->set_reference(spiral, tr.x, tr.u);
+  DiscretePlant<SlungLoadDiscrete> plant(plant_model);
+  plant.reset(0.0, tr.x);
+  std::vector<double> times;
+  times.reserve(static_cast<std::size_t>(st.max_iterations));
+  VectorU u;
+  VectorX x_ref = tr.x;
+  long step = 0;
+  for (auto _ : st) {
+    for (int c = 0; c < 10; ++c, ++step) {
+      const double t = static_cast<double>(step) * 1e-3;
+      const long replans = mpc->stats().replans;
+      const Clock::time_point t0 = Clock::now();
+      const ControlStatus s = mpc->control(t, plant.state(), x_ref, u);
+      const double dt = std::chrono::duration<double>(Clock::now() - t0).count();
+      if (mpc->stats().replans != replans) {
+        st.SetIterationTime(dt);
+        times.push_back(dt * 1e6);
+      }
+      if (s == ControlStatus::kFailed || !plant.advance(u, 1e-3).ok()) {
+        st.SkipWithError("closed loop failed");
+        return;
+      }
+    }
+  }
+  std::sort(times.begin(), times.end());
+  const auto q = [&](double f) {
+    return times.empty() ? 0.0 : times[static_cast<std::size_t>(f * static_cast<double>(times.size() - 1))];
+  };
+  st.counters["replan_us_median"] = q(0.5);
+  st.counters["replan_us_p99"] = q(0.99);
+  st.counters["replan_us_max"] = times.empty() ? 0.0 : times.back();
+  st.counters["iterations_per_replan"] =
+      static_cast<double>(mpc->stats().iterations_total) / static_cast<double>(mpc->stats().replans);
+  st.counters["failed_replans"] = static_cast<double>(mpc->stats().failed_replans);
+  st.counters["workspace_bytes"] = static_cast<double>(mpc->workspace_bytes());
+  st.counters["bytes_per_knot"] =
+      static_cast<double>(Ilqr<SlungLoadDiscrete>::bytes_per_knot() + mpc->solver().cache_bytes_per_knot());
+}
+// 400 replans = the first 4 s of the spiral
+BENCHMARK(BM_MpcReplan)->Arg(100)->Iterations(400)->UseManualTime()->Unit(benchmark::kMicrosecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();

@@ -1,0 +1,159 @@
+#!/usr/bin/env python3
+"""Builds the README's benchmark table from the Google Benchmark JSON of scripts/bench.sh.
+
+Usage: python3 scripts/bench_table.py [--results build/bench/results] [--update README.md]
+
+Reads <results>/*.json (the default build: -O3, no -march) and, when present,
+<results>/native/*.json (NATIVE=1: -march=native). Prints the Markdown table; with --update
+it replaces the text between the markers
+    <!-- bench-table:begin -->  and  <!-- bench-table:end -->
+of the given file (exit 2 when the markers are missing, 1 when a listed benchmark is absent
+from the default results, so a stale or partial run cannot produce a table).
+"""
+import argparse
+import glob
+import json
+import os
+import sys
+
+BEGIN, END = "<!-- bench-table:begin -->", "<!-- bench-table:end -->"
+UNIT_TO_US = {"ns": 1e-3, "us": 1.0, "ms": 1e3, "s": 1e6}
+
+# (label, benchmark name, value: "time" (real time) or a counter, display unit, target or None)
+# target: (comparison value in the display unit, text)
+ROWS = [
+    ("M (`mass_matrix`)", "BM_MassMatrix", "time", "us", None),
+    ("f (`forcing`)", "BM_Forcing", "time", "us", None),
+    ("q̈ (`accelerations`)", "BM_Accelerations", "time", "us", None),
+    ("continuous Jacobians (closed form)", "BM_ContinuousJacobians", "time", "us", None),
+    ("discrete linearisation, semi-implicit Euler (closed-form Jacobian)",
+     "BM_DiscreteLinearize/semi_implicit_euler", "time", "us", (4.0, "≤ 4 µs")),
+    ("discrete linearisation, RK4 (autodiff)", "BM_DiscreteLinearize/rk4", "time", "us", None),
+    ("DARE 26×8 (structured doubling + PBH checks)", "BM_Dare/with_pbh_checks", "time", "ms",
+     (2.0, "≤ 2 ms")),
+    ("LQR control step", "BM_LqrControl", "time", "us", None),
+    ("iLQR backward pass per knot, without linearisation (structured)", "BM_BackwardPass/1000",
+     "us_per_knot", "us", (4.0, "≤ 4 µs")),
+    ("iLQR backward pass per knot, with linearisation", "BM_BackwardPassWithLinearize/1000",
+     "us_per_knot", "us", None),
+    ("iLQR backward pass per knot, dense [A B]ᵀP[A B] (comparison)", "BM_BackwardPassDense/1000",
+     "us_per_knot", "us", None),
+    ("iLQR forward pass per knot", "BM_ForwardPass/1000", "us_per_knot", "us", None),
+    ("one iLQR iteration, 100 knots", "BM_Iteration/100", "time", "ms", None),
+    ("one iLQR iteration, 1 000 knots", "BM_Iteration/1000", "time", "ms", None),
+    ("one iLQR iteration, 40 000 knots", "BM_Iteration/40000", "time", "ms", None),
+    ("whole 40 s, 40 000-knot spiral optimisation to convergence", "BM_Spiral40s", "time", "s",
+     (1.5, "≤ 1.5 s")),
+    ("  its iterations", "BM_Spiral40s", "iterations", "", None),
+    ("  iLQR memory per knot (arrays + linearisation cache)", "BM_Spiral40s", "bytes_per_knot",
+     "B", None),
+    ("  solver memory at 40 000 knots", "BM_Spiral40s", "solver_MB", "MB", None),
+    ("MPC replan (100 knots, 1 iteration), median", "BM_MpcReplan/100/iterations:400/manual_time",
+     "replan_us_median", "us", (1000.0, "≤ 1 ms")),
+    ("MPC replan, p99", "BM_MpcReplan/100/iterations:400/manual_time", "replan_us_p99", "us",
+     (1500.0, "≤ 1.5 ms")),
+    ("MPC replan, max", "BM_MpcReplan/100/iterations:400/manual_time", "replan_us_max", "us", None),
+    ("MPC workspace (object + solver + plan)", "BM_MpcReplan/100/iterations:400/manual_time",
+     "workspace_bytes", "kB", None),
+    ("CVODE plant per simulated second (Adams, 1 ms ZOH)", "BM_Plant/method:0/hint:1/adjac:1",
+     "time", "ms", None),
+    ("40 s closed-loop LQR spiral on the CVODE plant", "BM_LqrSpiralClosedLoop/40000/iterations:3",
+     "time", "s", (1.0, "≤ 1 s")),
+]
+
+
+def load(folder):
+    out, context = {}, None
+    for path in sorted(glob.glob(os.path.join(folder, "*.json"))):
+        with open(path) as f:
+            data = json.load(f)
+        context = context or data.get("context")
+        for b in data.get("benchmarks", []):
+            if b.get("run_type", "iteration") != "iteration" or "error_occurred" in b:
+                continue
+            out[b["name"]] = b
+    return out, context
+
+
+def value(b, what, unit):
+    if what == "time":
+        us = b["real_time"] * UNIT_TO_US[b["time_unit"]]
+        return {"us": us, "ms": us / 1e3, "s": us / 1e6}[unit]
+    v = float(b[what])
+    if unit == "kB":
+        return v / 1e3
+    return v
+
+
+def fmt(v, unit):
+    if v is None:
+        return "–"
+    digits = 3 if abs(v) < 10 else (1 if abs(v) < 1000 else 0)
+    txt = f"{v:,.{digits}f}".replace(",", " ")
+    names = {"us": "µs", "": "", "B": "B", "MB": "MB", "kB": "kB", "ms": "ms", "s": "s"}
+    return f"{txt} {names[unit]}".strip()
+
+
+def table(default, native):
+    lines = ["| what | measured (-O3) | -march=native | target | |", "|---|---|---|---|---|"]
+    missing = []
+    for label, name, what, unit, target in ROWS:
+        b = default.get(name)
+        if b is None:
+            missing.append(name)
+            continue
+        v = value(b, what, unit)
+        nb = native.get(name)
+        nv = value(nb, what, unit) if nb is not None else None
+        verdict = ""
+        if target is not None:
+            verdict = "met" if v <= target[0] else "**missed**"
+            if nv is not None and v > target[0] and nv <= target[0]:
+                verdict = "met with -march=native"
+        lines.append(f"| {label} | {fmt(v, unit)} | {fmt(nv, unit)} | "
+                     f"{target[1] if target else '–'} | {verdict} |")
+    return "\n".join(lines), missing
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    ap.add_argument("--results", default=os.path.join(here, "build", "bench", "results"))
+    ap.add_argument("--update", metavar="FILE", help="replace the marked table in FILE")
+    a = ap.parse_args()
+    default, ctx = load(a.results)
+    native, _ = load(os.path.join(a.results, "native"))
+    if not default:
+        print(f"bench_table: no benchmark JSON in {a.results} (run bash scripts/bench.sh)",
+              file=sys.stderr)
+        return 1
+    text, missing = table(default, native)
+    if missing:
+        print("bench_table: missing from the results: " + ", ".join(missing), file=sys.stderr)
+        return 1
+    host = ""
+    if ctx:
+        host = (f"\n\nMeasured {ctx.get('date', '?')} on {ctx.get('host_name', '?')} "
+                f"({ctx.get('num_cpus', '?')} CPUs at {ctx.get('mhz_per_cpu', '?')} MHz, "
+                f"load average {', '.join(f'{x:.2f}' for x in ctx.get('load_avg', []))}).")
+    body = text + host
+    if not a.update:
+        print(body)
+        return 0
+    with open(a.update) as f:
+        doc = f.read()
+    if BEGIN not in doc or END not in doc:
+        print(f"bench_table: markers {BEGIN} / {END} not found in {a.update}", file=sys.stderr)
+        return 2
+    head, rest = doc.split(BEGIN, 1)
+    _, tail = rest.split(END, 1)
+    tmp = a.update + ".tmp"
+    with open(tmp, "w") as f:
+        f.write(head + BEGIN + "\n" + body + "\n" + END + tail)
+    os.replace(tmp, a.update)
+    print(f"bench_table: updated {a.update}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
