@@ -5,8 +5,10 @@
 // Plan: H knots of period h = model.dt() starting at t_p: (x*_i, u*_i, K_i), i = 0 .. H-1,
 // x*_H. Every `replan_period` seconds (a whole number of control periods) at a measurement
 // (t, x):
-//   1. warm start by shifting the previous plan by s = round((t - t_p) / h) knots:
-//        u_i <- u*_{i+s} (i + s < H), else u*_{H-1}       (the trim input before any plan)
+//   1. warm start by shifting the previous plan by s = (t - t_p) / h knots (not necessarily
+//      whole: a 10 ms replan period on 15 ms knots shifts by 2/3 of a knot):
+//        u_i <- u*(s + i), linear between knots, u*_{H-1} past the plan's end
+//      (the trim input before any plan)
 //   2. references xref_i = reference_state(reference(t - t_start + i h), x_trim), i = 0 .. H
 //   3. `iterations` iLQR iterations from x (ilqr.hpp solve with max_iterations = iterations,
 //      refresh_gains = false: one backward pass per iteration, the gains of the last backward
@@ -91,6 +93,7 @@ class Mpc {
     replan_every_ = static_cast<long>(std::lround(options.replan_period / options.control_dt));
     if (replan_every_ < 1) replan_every_ = 1;
     u_trim_.setZero();
+    warm_u_.setZero();
     x_trim_.setZero();
   }
 
@@ -184,10 +187,23 @@ class Mpc {
     // 1. warm start by shifting the previous plan (solver_ holds u* of the last solve when it
     //    was accepted; px_/pu_ hold the plan in force either way)
     if (have_plan_) {
-      const long sh = std::lround((t - t_plan_) / h_);
+      const double elapsed = (t - t_plan_) / h_;  // in knots; need not be whole
+      const double shift = elapsed > 0.0 ? elapsed : 0.0;
       for (int i = 0; i < H; ++i) {
-        const long j = static_cast<long>(i) + (sh > 0 ? sh : 0);
-        solver_.set_control(i, pu_[static_cast<std::size_t>(j < H ? j : H - 1)]);
+        const double s = shift + static_cast<double>(i) + 1e-9;
+        const long j = static_cast<long>(s);
+        if (j >= H - 1) {
+          solver_.set_control(i, pu_[static_cast<std::size_t>(H - 1)]);
+          continue;
+        }
+        const double frac = s - 1e-9 - static_cast<double>(j);
+        const std::size_t k = static_cast<std::size_t>(j);
+        if (frac <= 0.0) {
+          solver_.set_control(i, pu_[k]);
+        } else {
+          warm_u_ = pu_[k] + frac * (pu_[k + 1] - pu_[k]);
+          solver_.set_control(i, warm_u_);
+        }
       }
     } else {
       solver_.set_controls(u_trim_);
@@ -274,6 +290,7 @@ class Mpc {
   const FallbackLqr* fallback_ = nullptr;
   StateVec x_trim_;
   InputVec u_trim_;
+  InputVec warm_u_;
   double t_start_ = 0.0;
   double h_ = 0.01;
   long replan_every_ = 10;

@@ -49,7 +49,7 @@ struct IlqrSettings {
 
 struct MpcSettings {
   int horizon = 100;            ///< knots
-  double knot_dt = 0.01;        ///< [s], the MPC model's period
+  double knot_dt = 0.015;       ///< [s], the MPC model's period (1.5 s ahead at 100 knots)
   double replan_period = 0.01;  ///< [s], a whole number of dt
   int iterations = 1;           ///< iLQR iterations per replan
   std::string discretisation = "semi_implicit_euler";  ///< or "rk4"
