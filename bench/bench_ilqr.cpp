@@ -1,7 +1,8 @@
 // iLQR benchmarks (Google Benchmark; single thread). Run, e.g.
 //   taskset -c 1 build/bench/bench_ilqr --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 // Counters:
-//   us_per_knot   wall time of the timed call (backward pass / iteration) over the horizon
+//   us_per_knot   wall time of the timed call (backward / forward pass, iteration) over the
+//                 horizon
 //   iterations / backward_passes / rollouts   of the timed solve
 //   peak_rss_MB   peak resident set of the process so far (getrusage): run BM_Spiral40s alone
 //                 (--benchmark_filter=Spiral) to see the solve's own peak; the 40,000-knot
@@ -167,10 +168,10 @@ BENCHMARK(BM_BoxQp);
 // ---- backward pass per knot -----------------------------------------------------------------
 
 /// Backward pass at the converged trajectory of a 1,000-knot spiral (bounds on, box QP path).
-/// arg 0: with linearize (SlungLoadDiscrete); arg 1: frozen Jacobians (linearisation excluded).
 template <class Model>
 void backward_pass_bench(benchmark::State& st, Ilqr<Model>& s, const VectorX& x0) {
   s.rollout(x0);
+  s.compute_gains(0.0);  // fills the linearisation cache (when kept)
   double total = 0.0;
   for (auto _ : st) {
     const Clock::time_point t0 = Clock::now();
@@ -182,33 +183,76 @@ void backward_pass_bench(benchmark::State& st, Ilqr<Model>& s, const VectorX& x0
   set_per_knot(st, total, s.horizon());
 }
 
+void converged_spiral(Ilqr<SlungLoadDiscrete>& s, const Trim& tr, const Params& p) {
+  setup_spiral(s, tr, p);
+  s.solve(tr.x);  // converged trajectory: realistic x, u, references
+}
+
+/// The backward pass without the linearisation: the cache of the trajectory is warm (as for a
+/// pass redone after a rejected line search), so a knot costs the structured Q-function
+/// (discrete.hpp lq_products), the gains (box QP) and the value update.
 void BM_BackwardPass(benchmark::State& st) {
   const Params p;
   const Trim tr = hover_trim(p);
   const SlungLoadDiscrete m(p, 1e-3);
   const int N = static_cast<int>(st.range(0));
   Ilqr<SlungLoadDiscrete> s(m, N);
-  setup_spiral(s, tr, p);
-  s.solve(tr.x);  // converged trajectory: realistic x, u, references
+  converged_spiral(s, tr, p);
   backward_pass_bench(st, s, tr.x);
 }
 BENCHMARK(BM_BackwardPass)->Arg(1000)->Unit(benchmark::kMillisecond);
 
-void BM_BackwardPassNoLinearize(benchmark::State& st) {
+/// The backward pass with the linearisation of every knot (no cache: each pass linearises).
+void BM_BackwardPassWithLinearize(benchmark::State& st) {
   const Params p;
   const Trim tr = hover_trim(p);
   const SlungLoadDiscrete m(p, 1e-3);
   const int N = static_cast<int>(st.range(0));
-  // same converged controls as BM_BackwardPass, Jacobians frozen at the trim
+  Ilqr<SlungLoadDiscrete> s(m, N);
+  converged_spiral(s, tr, p);
+  IlqrOptions o;
+  o.cache_linearization = false;
+  s.set_options(o);
+  backward_pass_bench(st, s, tr.x);
+}
+BENCHMARK(BM_BackwardPassWithLinearize)->Arg(1000)->Unit(benchmark::kMillisecond);
+
+/// The dense Riccati path for comparison: a model without the structured products (Jacobians
+/// frozen at the trim, A and B copied per knot, [A B]^T P [A B] formed densely).
+void BM_BackwardPassDense(benchmark::State& st) {
+  const Params p;
+  const Trim tr = hover_trim(p);
+  const SlungLoadDiscrete m(p, 1e-3);
+  const int N = static_cast<int>(st.range(0));
   Ilqr<SlungLoadDiscrete> ref(m, N);
-  setup_spiral(ref, tr, p);
-  ref.solve(tr.x);
+  converged_spiral(ref, tr, p);
   Ilqr<FrozenJacobians> s(FrozenJacobians(m, tr.x, tr.u), N);
   setup_spiral(s, tr, p);
   for (int t = 0; t < N; ++t) s.set_control(t, ref.control(t));
   backward_pass_bench(st, s, tr.x);
 }
-BENCHMARK(BM_BackwardPassNoLinearize)->Arg(1000)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_BackwardPassDense)->Arg(1000)->Unit(benchmark::kMillisecond);
+
+/// The forward pass per knot: the line search's closed-loop rollout at alpha = 1 (feedback
+/// law, clamp, stage cost, one model step).
+void BM_ForwardPass(benchmark::State& st) {
+  const Params p;
+  const Trim tr = hover_trim(p);
+  const SlungLoadDiscrete m(p, 1e-3);
+  const int N = static_cast<int>(st.range(0));
+  Ilqr<SlungLoadDiscrete> s(m, N);
+  converged_spiral(s, tr, p);
+  s.compute_gains(0.0);
+  double total = 0.0;
+  for (auto _ : st) {
+    const Clock::time_point t0 = Clock::now();
+    const double J = s.trial_rollout(1.0);
+    total += elapsed_us(t0);
+    benchmark::DoNotOptimize(J);
+  }
+  set_per_knot(st, total, N);
+}
+BENCHMARK(BM_ForwardPass)->Arg(1000)->Unit(benchmark::kMillisecond);
 
 // ---- one full iteration and the whole spiral ----------------------------------------------------
 
@@ -236,7 +280,7 @@ void BM_Iteration(benchmark::State& st) {
   st.counters["rollouts"] = s.stats().rollouts;
   set_per_knot(st, total, N);
 }
-BENCHMARK(BM_Iteration)->Arg(1000)->Arg(40000)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Iteration)->Arg(100)->Arg(1000)->Arg(40000)->Unit(benchmark::kMillisecond);
 
 /// One box-QP iteration near the optimum: warm start from the converged controls, one backward
 /// pass with the box QP + line search. arg 1 = 1: tight bounds (trim + 5 rad/s, thousands of

@@ -29,17 +29,23 @@ expect_exit() {
   return 0
 }
 
-# --- every reference, LQR and iLQR, 0.3 s -------------------------------------------------
+# --- every reference, LQR, iLQR and MPC (--controller all), 0.3 s ------------------------
 for ref in spiral hover figure8 "$src/configs/paths/example_path.csv"; do
   name=$(basename "$ref" .csv)
   out="$dir/run_$name"
-  "$exe" --controller both --reference "$ref" --duration 0.3 --out "$out" \
+  "$exe" --controller all --reference "$ref" --duration 0.3 --out "$out" \
     > "$dir/stdout_$name.txt" 2> "$dir/stderr_$name.txt"
   rc=$?
   [ "$rc" -eq 0 ] || { fail "reference $name: exit $rc: $(tail -n 3 "$dir/stderr_$name.txt")"; continue; }
-  for f in lqr.csv ilqr.csv lqr_summary.json ilqr_summary.json comparison.json; do
+  for f in lqr.csv ilqr.csv mpc.csv lqr_summary.json ilqr_summary.json mpc_summary.json \
+           comparison.json; do
     [ -s "$out/$f" ] || fail "reference $name: $f missing"
   done
+  for key in replan_time_us_median replan_time_us_p99 replan_time_us_max iterations_per_replan \
+             fallbacks horizon_knots knot_dt_s; do
+    grep -q "\"$key\"" "$out/mpc_summary.json" || fail "reference $name: mpc_summary.json lacks $key"
+  done
+  grep -q '"mpc"' "$out/comparison.json" || fail "reference $name: comparison.json lacks the MPC"
   # 301 rows + header, 41 columns, the header names the documented columns
   awk -F, -v name="$name" '
     NR == 1 { if (NF != 41 || $1 != "t [s]" || $5 != "xP [m]" || $41 != "status") {
