@@ -183,70 +183,60 @@ void backward_pass_bench(benchmark::State& st, Ilqr<Model>& s, const VectorX& x0
   set_per_knot(st, total, s.horizon());
 }
 
-void converged_spiral(Ilqr<SlungLoadDiscrete>& s, const Trim& tr, const Params& p) {
-  setup_spiral(s, tr, p);
-  s.solve(tr.x);  // converged trajectory: realistic x, u, references
-}
+/// The 1 ms spiral over N knots solved to convergence from the trim: realistic x, u and
+/// references for the per-knot benchmarks.
+struct ConvergedSpiral {
+  Params p;
+  Trim tr = hover_trim(p);
+  SlungLoadDiscrete m{p, 1e-3};
+  std::unique_ptr<Ilqr<SlungLoadDiscrete>> s;
+  explicit ConvergedSpiral(int N) : s(std::make_unique<Ilqr<SlungLoadDiscrete>>(m, N)) {
+    setup_spiral(*s, tr, p);
+    s->solve(tr.x);
+  }
+};
 
 /// The backward pass without the linearisation: the cache of the trajectory is warm (as for a
 /// pass redone after a rejected line search), so a knot costs the structured Q-function
 /// (discrete.hpp lq_products), the gains (box QP) and the value update.
 void BM_BackwardPass(benchmark::State& st) {
-  const Params p;
-  const Trim tr = hover_trim(p);
-  const SlungLoadDiscrete m(p, 1e-3);
-  const int N = static_cast<int>(st.range(0));
-  Ilqr<SlungLoadDiscrete> s(m, N);
-  converged_spiral(s, tr, p);
-  backward_pass_bench(st, s, tr.x);
+  ConvergedSpiral c(static_cast<int>(st.range(0)));
+  backward_pass_bench(st, *c.s, c.tr.x);
 }
 BENCHMARK(BM_BackwardPass)->Arg(1000)->Unit(benchmark::kMillisecond);
 
 /// The backward pass with the linearisation of every knot (no cache: each pass linearises).
 void BM_BackwardPassWithLinearize(benchmark::State& st) {
-  const Params p;
-  const Trim tr = hover_trim(p);
-  const SlungLoadDiscrete m(p, 1e-3);
-  const int N = static_cast<int>(st.range(0));
-  Ilqr<SlungLoadDiscrete> s(m, N);
-  converged_spiral(s, tr, p);
+  ConvergedSpiral c(static_cast<int>(st.range(0)));
   IlqrOptions o;
   o.cache_linearization = false;
-  s.set_options(o);
-  backward_pass_bench(st, s, tr.x);
+  c.s->set_options(o);
+  backward_pass_bench(st, *c.s, c.tr.x);
 }
 BENCHMARK(BM_BackwardPassWithLinearize)->Arg(1000)->Unit(benchmark::kMillisecond);
 
 /// The dense Riccati path for comparison: a model without the structured products (Jacobians
 /// frozen at the trim, A and B copied per knot, [A B]^T P [A B] formed densely).
 void BM_BackwardPassDense(benchmark::State& st) {
-  const Params p;
-  const Trim tr = hover_trim(p);
-  const SlungLoadDiscrete m(p, 1e-3);
   const int N = static_cast<int>(st.range(0));
-  Ilqr<SlungLoadDiscrete> ref(m, N);
-  converged_spiral(ref, tr, p);
-  Ilqr<FrozenJacobians> s(FrozenJacobians(m, tr.x, tr.u), N);
-  setup_spiral(s, tr, p);
-  for (int t = 0; t < N; ++t) s.set_control(t, ref.control(t));
-  backward_pass_bench(st, s, tr.x);
+  ConvergedSpiral c(N);
+  Ilqr<FrozenJacobians> s(FrozenJacobians(c.m, c.tr.x, c.tr.u), N);
+  setup_spiral(s, c.tr, c.p);
+  for (int t = 0; t < N; ++t) s.set_control(t, c.s->control(t));
+  backward_pass_bench(st, s, c.tr.x);
 }
 BENCHMARK(BM_BackwardPassDense)->Arg(1000)->Unit(benchmark::kMillisecond);
 
 /// The forward pass per knot: the line search's closed-loop rollout at alpha = 1 (feedback
 /// law, clamp, stage cost, one model step).
 void BM_ForwardPass(benchmark::State& st) {
-  const Params p;
-  const Trim tr = hover_trim(p);
-  const SlungLoadDiscrete m(p, 1e-3);
   const int N = static_cast<int>(st.range(0));
-  Ilqr<SlungLoadDiscrete> s(m, N);
-  converged_spiral(s, tr, p);
-  s.compute_gains(0.0);
+  ConvergedSpiral c(N);
+  c.s->compute_gains(0.0);
   double total = 0.0;
   for (auto _ : st) {
     const Clock::time_point t0 = Clock::now();
-    const double J = s.trial_rollout(1.0);
+    const double J = c.s->trial_rollout(1.0);
     total += elapsed_us(t0);
     benchmark::DoNotOptimize(J);
   }

@@ -595,11 +595,7 @@ class Ilqr {
     const bool cached = static_cast<int>(i) >= cached_from_;
     if constexpr (kHasCompactCache) {
       if (cache_mode_ == CacheMode::kCompact) {
-        if (!cached) {
-          model_.linearize_to_cache(x_[i], u_[i], x_next_, compact_cache_[i]);
-          ++stats_.linearizations;
-        }
-        model_.linearization_from_cache(compact_cache_[i], A_, B_);
+        model_.linearization_from_cache(knot_cache(i), A_, B_);
         return;
       }
     }

@@ -27,6 +27,7 @@
 // Work per call: a replan call costs `iterations` x (H linearisations + H Riccati steps + H
 // to (1 + max_line_search) H model steps) plus one rollout of H steps; other calls cost one
 // m x n gain product. Nothing allocates after construction.
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstddef>
@@ -190,20 +191,16 @@ class Mpc {
       const double elapsed = (t - t_plan_) / h_;  // in knots; need not be whole
       const double shift = elapsed > 0.0 ? elapsed : 0.0;
       for (int i = 0; i < H; ++i) {
-        const double s = shift + static_cast<double>(i) + 1e-9;
-        const long j = static_cast<long>(s);
+        const double s = shift + static_cast<double>(i);
+        const long j = static_cast<long>(s + 1e-9);  // a whole shift stays on its knot
         if (j >= H - 1) {
           solver_.set_control(i, pu_[static_cast<std::size_t>(H - 1)]);
           continue;
         }
-        const double frac = s - 1e-9 - static_cast<double>(j);
         const std::size_t k = static_cast<std::size_t>(j);
-        if (frac <= 0.0) {
-          solver_.set_control(i, pu_[k]);
-        } else {
-          warm_u_ = pu_[k] + frac * (pu_[k + 1] - pu_[k]);
-          solver_.set_control(i, warm_u_);
-        }
+        const double frac = std::max(0.0, s - static_cast<double>(j));
+        warm_u_ = pu_[k] + frac * (pu_[k + 1] - pu_[k]);
+        solver_.set_control(i, warm_u_);
       }
     } else {
       solver_.set_controls(u_trim_);
