@@ -100,7 +100,8 @@ def table(default, native):
     for label, name, what, unit, target in ROWS:
         b = default.get(name)
         if b is None:
-            missing.append(name)
+            if name not in missing:
+                missing.append(name)
             continue
         v = value(b, what, unit)
         nb = native.get(name)
