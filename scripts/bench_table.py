@@ -48,16 +48,16 @@ ROWS = [
     ("  iLQR memory per knot (arrays + linearisation cache)", "BM_Spiral40s", "bytes_per_knot",
      "B", None),
     ("  solver memory at 40 000 knots", "BM_Spiral40s", "solver_MB", "MB", None),
-    ("MPC replan (100 knots, 1 iteration), median", "BM_MpcReplan/100/iterations:400/manual_time",
+    ("MPC replan (100 knots, 1 iteration), median", "BM_MpcReplan/100",
      "replan_us_median", "us", (1000.0, "≤ 1 ms")),
-    ("MPC replan, p99", "BM_MpcReplan/100/iterations:400/manual_time", "replan_us_p99", "us",
+    ("MPC replan, p99", "BM_MpcReplan/100", "replan_us_p99", "us",
      (1500.0, "≤ 1.5 ms")),
-    ("MPC replan, max", "BM_MpcReplan/100/iterations:400/manual_time", "replan_us_max", "us", None),
-    ("MPC workspace (object + solver + plan)", "BM_MpcReplan/100/iterations:400/manual_time",
+    ("MPC replan, max", "BM_MpcReplan/100", "replan_us_max", "us", None),
+    ("MPC workspace (object + solver + plan)", "BM_MpcReplan/100",
      "workspace_bytes", "kB", None),
     ("CVODE plant per simulated second (Adams, 1 ms ZOH)", "BM_Plant/method:0/hint:1/adjac:1",
      "time", "ms", None),
-    ("40 s closed-loop LQR spiral on the CVODE plant", "BM_LqrSpiralClosedLoop/40000/iterations:3",
+    ("40 s closed-loop LQR spiral on the CVODE plant", "BM_LqrSpiralClosedLoop/40000",
      "time", "s", (1.0, "≤ 1 s")),
 ]
 
@@ -72,7 +72,16 @@ def load(folder):
             if b.get("run_type", "iteration") != "iteration" or "error_occurred" in b:
                 continue
             out[b["name"]] = b
+            out.setdefault(short_name(b["name"]), b)
     return out, context
+
+
+def short_name(name):
+    """The benchmark's name without the run options Google Benchmark appends
+    (iterations:N, real_time, manual_time), so a row need not repeat them."""
+    parts = [p for p in name.split("/")
+             if not p.startswith("iterations:") and p not in ("real_time", "manual_time")]
+    return "/".join(parts)
 
 
 def value(b, what, unit):
