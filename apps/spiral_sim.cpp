@@ -60,7 +60,7 @@ double peak_rss_mb() {
 struct Setup {
   io::ExperimentConfig cfg;
   trim::TrimResult trim;
-  std::unique_ptr<PayloadReference> reference;
+  io::ReferenceHandle reference;
   VectorX x0;  // initial state of the plant
   int steps = 0;
 };

@@ -14,6 +14,7 @@ pkgs=(
   colcon python3-colcon-cmake python3-colcon-ros python3-colcon-recursive-crawl
   python3-colcon-package-information python3-colcon-test-result python3-colcon-output
   python3-venv
+  gcc-arm-none-eabi libstdc++-arm-none-eabi-newlib libnewlib-arm-none-eabi qemu-system-arm
 )
 missing=()
 for p in "${pkgs[@]}"; do

@@ -50,6 +50,7 @@ inline long total() { return eigen_violations + new_violations + malloc_violatio
 #include "slungload/lqr.hpp"
 #include "slungload/reference.hpp"
 #include "slungload/weights.hpp"
+#include "embedded/firmware_program.hpp"
 #include "support/fixtures.hpp"
 
 // ---- detector 2: global operator new ----------------------------------------------------------
@@ -239,6 +240,39 @@ TEST(NoAlloc, SolveWithStateRegularization) {
 }
 TEST(NoAlloc, LqrWarmStartAndSolve) {
   run_case(Case{1200.0, true, true, IlqrRegularization::kControl, true});
+}
+
+// StaticStorage (storage.hpp): not even the set-up touches the heap. The firmware program of
+// the Cortex-M7 test (the float MPC with its whole workspace inside the object, the float
+// plant, the references) is constructed into static memory and flies both references with
+// every detector armed from before the constructor to after the last control step.
+TEST(NoAlloc, StaticStorageFloatMpcFromSetUpToTheLastStep) {
+  using Program = firmware::Program<float, std::chrono::steady_clock>;
+  alignas(Program) static unsigned char storage[sizeof(Program)];
+  struct Sink {
+    long rows = 0;
+    void operator()(int, const double*, int) { ++rows; }
+  } sink;
+  firmware::FlightResult r[2];
+  Program* prog = nullptr;
+  {
+    NoAllocGuard g;
+    prog = new (storage) Program();  // placement: no allocation
+    ASSERT_TRUE(prog->ok());
+    const auto zero = [] { return 0ull; };
+    for (int i = 0; i < 2; ++i) r[i] = prog->fly(static_cast<firmware::Path>(i), zero, sink);
+    EXPECT_EQ(noalloc::eigen_violations, 0);
+    EXPECT_EQ(noalloc::new_violations, 0);
+    EXPECT_EQ(noalloc::malloc_violations, 0);
+  }
+  EXPECT_EQ(prog->controller().workspace_bytes(), sizeof(Program::Controller));
+  for (int i = 0; i < 2; ++i) {
+    EXPECT_EQ(r[i].steps, firmware::kSteps);
+    EXPECT_GT(r[i].replans, 0);
+    EXPECT_FALSE(r[i].diverged);
+  }
+  EXPECT_EQ(sink.rows, 2L * firmware::kSteps / firmware::kRowEvery);
+  prog->~Program();
 }
 
 }  // namespace

@@ -29,7 +29,9 @@
 namespace slungload {
 
 /// Forward-mode scalar with one derivative direction per entry of (x, u).
-using AutoDiffXU = Eigen::AutoDiffScalar<Eigen::Matrix<double, kNx + kNu, 1>>;
+template <typename S>
+using AutoDiffXUT = Eigen::AutoDiffScalar<Eigen::Matrix<S, kNx + kNu, 1>>;
+using AutoDiffXU = AutoDiffXUT<double>;
 
 using AutoDiffAccel = Eigen::AutoDiffScalar<Eigen::Matrix<double, kNumAccelInputs, 1>>;
 
@@ -142,34 +144,39 @@ inline const char* to_string(DiscreteMethod m) {
   return m == DiscreteMethod::kRk4 ? "rk4" : "semi_implicit_euler";
 }
 
-/// The slung-load model discretised at a fixed period dt (zero-order-hold input).
-class SlungLoadDiscrete {
+/// The slung-load model discretised at a fixed period dt (zero-order-hold input), in the
+/// scalar S (double or float: the states, inputs, Jacobians and every product of the
+/// contract are in S; the parameters and the period stay double and enter as S(value)).
+template <typename S>
+class BasicSlungLoadDiscrete {
  public:
+  using Scalar = S;
   static constexpr int kStates = kNx;
   static constexpr int kInputs = kNu;
-  using StateVec = VectorX;
-  using InputVec = VectorU;
-  using StateMat = MatrixXX;
-  using InputMat = MatrixXU;
+  using StateVec = VecX<S>;
+  using InputVec = VecU<S>;
+  using StateMat = MatXX<S>;
+  using InputMat = MatXU<S>;
 
-  SlungLoadDiscrete(const Params& params, double dt,
-                    DiscreteMethod method = DiscreteMethod::kSemiImplicitEuler)
+  BasicSlungLoadDiscrete(const Params& params, double dt,
+                         DiscreteMethod method = DiscreteMethod::kSemiImplicitEuler)
       : params_(params), dt_(dt), method_(method) {}
 
   const Params& params() const { return params_; }
   double dt() const { return dt_; }
   DiscreteMethod method() const { return method_; }
 
-  void step(const VectorX& x, const VectorU& u, VectorX& x_next) const {
+  void step(const StateVec& x, const InputVec& u, StateVec& x_next) const {
+    const S h = static_cast<S>(dt_);
     if (method_ == DiscreteMethod::kRk4)
-      rk4_step<double>(params_, x, u, dt_, x_next);
+      rk4_step<S>(params_, x, u, h, x_next);
     else
-      semi_implicit_euler_step<double>(params_, x, u, dt_, x_next);
+      semi_implicit_euler_step<S>(params_, x, u, h, x_next);
   }
 
   /// x_next and the exact Jacobians of step(): A = dx_next/dx, B = dx_next/du.
-  void linearize(const VectorX& x, const VectorU& u, VectorX& x_next, MatrixXX& A,
-                 MatrixXU& B) const {
+  void linearize(const StateVec& x, const InputVec& u, StateVec& x_next, StateMat& A,
+                 InputMat& B) const {
     if (method_ == DiscreteMethod::kRk4) {
       linearize_rk4(x, u, x_next, A, B);
       return;
@@ -189,19 +196,19 @@ class SlungLoadDiscrete {
   // 2,912 B per knot against 7,072 B for A and B. The RK4 step has no such structure
   // (linearization_cacheable() is false: the solver then stores A and B or relinearises).
   struct LinearizationCache {
-    Eigen::Matrix<double, kNq, kNumAccelInputs> J;
+    Eigen::Matrix<S, kNq, kNumAccelInputs> J;
   };
   bool linearization_cacheable() const { return method_ == DiscreteMethod::kSemiImplicitEuler; }
 
   /// x_next of the semi-implicit Euler step and its acceleration Jacobian into c.
-  void linearize_to_cache(const VectorX& x, const VectorU& u, VectorX& x_next,
+  void linearize_to_cache(const StateVec& x, const InputVec& u, StateVec& x_next,
                           LinearizationCache& c) const {
-    const double h = dt_;
-    VectorQ q, qd, qdd;
-    split_state<VectorX, double>(x, q, qd);
-    acceleration_jacobian<double>(params_, q, qd, u, qdd, c.J);
+    const S h = static_cast<S>(dt_);
+    VecQ<S> q, qd, qdd;
+    split_state<StateVec, S>(x, q, qd);
+    acceleration_jacobian<S>(params_, q, qd, u, qdd, c.J);
     for (int i = 0; i < kNq; ++i) {
-      const double qd_next = qd(i) + h * qdd(i);
+      const S qd_next = qd(i) + h * qdd(i);
       x_next(x_vel(i)) = qd_next;
       x_next(x_pos(i)) = q(i) + h * qd_next;
     }
@@ -210,21 +217,21 @@ class SlungLoadDiscrete {
   /// A, B of the semi-implicit Euler step from the acceleration Jacobian (see the top):
   ///   dqd+/dq = h Aq, dqd+/dqd = I + h Av, dq+/dq = I + h^2 Aq, dq+/dqd = h (I + h Av),
   ///   dqd+/du = h Bu, dq+/du = h^2 Bu.
-  void linearization_from_cache(const LinearizationCache& c, MatrixXX& A, MatrixXU& B) const {
-    const double h = dt_;
+  void linearization_from_cache(const LinearizationCache& c, StateMat& A, InputMat& B) const {
+    const S h = static_cast<S>(dt_);
     constexpr int kR = kNq - 3;  // columns 3..12 of Aq and Av
     for (int i = 0; i < kNq; ++i) {
       for (int j = 0; j < kNq; ++j) {
-        const double id = (i == j) ? 1.0 : 0.0;
-        const double aq = j >= 3 ? c.J(i, j - 3) : 0.0;
-        const double av = j >= 3 ? c.J(i, kR + j - 3) : 0.0;
+        const S id = (i == j) ? S(1) : S(0);
+        const S aq = j >= 3 ? c.J(i, j - 3) : S(0);
+        const S av = j >= 3 ? c.J(i, kR + j - 3) : S(0);
         A(x_vel(i), x_pos(j)) = h * aq;
         A(x_vel(i), x_vel(j)) = id + h * av;
         A(x_pos(i), x_pos(j)) = id + h * h * aq;
         A(x_pos(i), x_vel(j)) = h * (id + h * av);
       }
-      B.row(x_vel(i)) = h * c.J.row(i).tail<kNu>();
-      B.row(x_pos(i)) = (h * h) * c.J.row(i).tail<kNu>();
+      B.row(x_vel(i)) = h * c.J.row(i).template tail<kNu>();
+      B.row(x_pos(i)) = (h * h) * c.J.row(i).template tail<kNu>();
     }
   }
 
@@ -240,14 +247,14 @@ class SlungLoadDiscrete {
   // and Y = Pt(:, qdot) C (26 x 28):
   //   H = [Pt 0; 0 0] + [Y; 0] + [Y; 0]^T + C^T Y(qdot, :),   g = [L^T p; 0] + C^T (L^T p)(qdot)
   // about 19,000 multiply-adds against 53,000 for the dense [A B]^T P [A B].
-  using LqHessian = Eigen::Matrix<double, kNx + kNu, kNx + kNu>;
-  using LqGradient = Eigen::Matrix<double, kNx + kNu, 1>;
+  using LqHessian = Eigen::Matrix<S, kNx + kNu, kNx + kNu>;
+  using LqGradient = Eigen::Matrix<S, kNx + kNu, 1>;
 
-  void lq_products(const LinearizationCache& c, const MatrixXX& P, const VectorX& p,
+  void lq_products(const LinearizationCache& c, const StateMat& P, const StateVec& p,
                    LqHessian& H, LqGradient& g) const {
     constexpr int n = kNq, na = kNumAccelInputs;
-    const double h = dt_;
-    Eigen::Matrix<double, n, n> P11, P12, P22;
+    const S h = static_cast<S>(dt_);
+    Eigen::Matrix<S, n, n> P11, P12, P22;
     for (int j = 0; j < n; ++j)
       for (int i = 0; i < n; ++i) {
         P11(i, j) = P(x_pos(i), x_pos(j));
@@ -255,16 +262,16 @@ class SlungLoadDiscrete {
         P22(i, j) = P(x_vel(i), x_vel(j));
       }
     // Pt = L^T P L (P symmetric: P21 = P12^T)
-    Eigen::Matrix<double, n, n> Pt12 = P12;
+    Eigen::Matrix<S, n, n> Pt12 = P12;
     Pt12.noalias() += h * P11;
-    Eigen::Matrix<double, n, n> Pt22 = P22;
+    Eigen::Matrix<S, n, n> Pt22 = P22;
     Pt22.noalias() += (h * h) * P11;
     Pt22.noalias() += h * (P12 + P12.transpose());
-    const Eigen::Matrix<double, n, na> C = h * c.J;
-    Eigen::Matrix<double, n, na> Yq, Yv;
+    const Eigen::Matrix<S, n, na> C = h * c.J;
+    Eigen::Matrix<S, n, na> Yq, Yv;
     Yq.noalias() = Pt12.lazyProduct(C);  // rows q of Pt(:, qdot) C
     Yv.noalias() = Pt22.lazyProduct(C);  // rows qdot
-    Eigen::Matrix<double, na, na> Wm;
+    Eigen::Matrix<S, na, na> Wm;
     Wm.noalias() = C.transpose().lazyProduct(Yv);
     // block-order index of the active column a of C
     const auto out_index = [](int a) {
@@ -299,16 +306,16 @@ class SlungLoadDiscrete {
     lq_gradient(c, p, g);
   }
 
-  void lq_gradient(const LinearizationCache& c, const VectorX& p, LqGradient& g) const {
+  void lq_gradient(const LinearizationCache& c, const StateVec& p, LqGradient& g) const {
     constexpr int n = kNq;
-    const double h = dt_;
-    Eigen::Matrix<double, n, 1> pv;
+    const S h = static_cast<S>(dt_);
+    Eigen::Matrix<S, n, 1> pv;
     for (int i = 0; i < n; ++i) {
       g(x_pos(i)) = p(x_pos(i));
       pv(i) = h * p(x_pos(i)) + p(x_vel(i));
       g(x_vel(i)) = pv(i);
     }
-    const Eigen::Matrix<double, kNumAccelInputs, 1> w = h * (c.J.transpose().lazyProduct(pv));
+    const Eigen::Matrix<S, kNumAccelInputs, 1> w = h * (c.J.transpose().lazyProduct(pv));
     for (int i = 3; i < n; ++i) {
       g(x_pos(i)) += w(jac_q(i));
       g(x_vel(i)) += w(jac_qd(i));
@@ -317,26 +324,27 @@ class SlungLoadDiscrete {
   }
 
  private:
-  void linearize_rk4(const VectorX& x, const VectorU& u, VectorX& x_next, MatrixXX& A,
-                     MatrixXU& B) const {
-    VecX<AutoDiffXU> xa, ya;
-    VecU<AutoDiffXU> ua;
+  using AutoDiff = AutoDiffXUT<S>;
+  void linearize_rk4(const StateVec& x, const InputVec& u, StateVec& x_next, StateMat& A,
+                     InputMat& B) const {
+    VecX<AutoDiff> xa, ya;
+    VecU<AutoDiff> ua;
     for (int i = 0; i < kNx; ++i) {
       xa(i).value() = x(i);
       xa(i).derivatives().setZero();
-      xa(i).derivatives()(i) = 1.0;
+      xa(i).derivatives()(i) = S(1);
     }
     for (int j = 0; j < kNu; ++j) {
       ua(j).value() = u(j);
       ua(j).derivatives().setZero();
-      ua(j).derivatives()(kNx + j) = 1.0;
+      ua(j).derivatives()(kNx + j) = S(1);
     }
-    const AutoDiffXU h(dt_);  // a constant: zero derivatives
-    rk4_step<AutoDiffXU>(params_, xa, ua, h, ya);
+    const AutoDiff h(static_cast<S>(dt_));  // a constant: zero derivatives
+    rk4_step<AutoDiff>(params_, xa, ua, h, ya);
     for (int i = 0; i < kNx; ++i) {
       x_next(i) = ya(i).value();
-      A.row(i) = ya(i).derivatives().head<kNx>().transpose();
-      B.row(i) = ya(i).derivatives().tail<kNu>().transpose();
+      A.row(i) = ya(i).derivatives().template head<kNx>().transpose();
+      B.row(i) = ya(i).derivatives().template tail<kNu>().transpose();
     }
   }
 
@@ -344,5 +352,9 @@ class SlungLoadDiscrete {
   double dt_;
   DiscreteMethod method_;
 };
+
+/// The double-precision model (the host's default) and the single-precision one (firmware).
+using SlungLoadDiscrete = BasicSlungLoadDiscrete<double>;
+using SlungLoadDiscreteF = BasicSlungLoadDiscrete<float>;
 
 }  // namespace slungload

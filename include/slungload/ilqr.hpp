@@ -65,6 +65,7 @@
 #include "slungload/box_qp.hpp"
 #include "slungload/ilqr_types.hpp"
 #include "slungload/riccati.hpp"
+#include "slungload/storage.hpp"
 
 namespace slungload {
 
@@ -91,26 +92,48 @@ struct LinearizationCacheOf<M, true> {
 };
 }  // namespace detail
 
-template <class Model>
+/// The options of `o` for the scalar S: the tolerances that sit below S's resolution are
+/// raised to a small multiple of its epsilon (for double nothing changes; for float the
+/// cost and feedforward tolerances become ~1e-5, the box QP's gradient tolerance ~2e-6).
+template <typename S>
+inline IlqrOptions ilqr_options_for(IlqrOptions o = IlqrOptions{}) {
+  const double eps = static_cast<double>(std::numeric_limits<S>::epsilon());
+  o.cost_tolerance = std::max(o.cost_tolerance, 100.0 * eps);
+  o.feedforward_tolerance = std::max(o.feedforward_tolerance, 100.0 * eps);
+  o.box_qp.gradient_tolerance = std::max(o.box_qp.gradient_tolerance, 16.0 * eps);
+  o.box_qp.relative_improvement_tolerance =
+      std::max(o.box_qp.relative_improvement_tolerance, 4.0 * eps);
+  return o;
+}
+
+/// Model: a discrete model of the contract (discrete.hpp) in its scalar (Model::StateVec's:
+/// double or float; every vector, matrix and cost of the solver is in it, the options and the
+/// statistics are double). Storage: DynamicStorage or StaticStorage<K> (storage.hpp). Clock:
+/// what times the statistics (a firmware passes its cycle counter).
+template <class Model, class Storage = DynamicStorage, class Clock = std::chrono::steady_clock>
 class Ilqr {
  public:
   static constexpr int kN = Model::kStates;
   static constexpr int kM = Model::kInputs;
-  using StateVec = Eigen::Matrix<double, kN, 1>;
-  using InputVec = Eigen::Matrix<double, kM, 1>;
-  using StateMat = Eigen::Matrix<double, kN, kN>;
-  using InputMat = Eigen::Matrix<double, kN, kM>;   ///< B (n x m), as in the contract
-  using InputWeight = Eigen::Matrix<double, kM, kM>;
-  using GainMat = Eigen::Matrix<double, kM, kN>;
-  static_assert(std::is_same<typename Model::StateVec, StateVec>::value, "StateVec: n x 1 double");
-  static_assert(std::is_same<typename Model::InputVec, InputVec>::value, "InputVec: m x 1 double");
-  static_assert(std::is_same<typename Model::StateMat, StateMat>::value, "StateMat: n x n double");
-  static_assert(std::is_same<typename Model::InputMat, InputMat>::value, "InputMat: n x m double");
+  using Scalar = typename Model::StateVec::Scalar;
+  using StateVec = Eigen::Matrix<Scalar, kN, 1>;
+  using InputVec = Eigen::Matrix<Scalar, kM, 1>;
+  using StateMat = Eigen::Matrix<Scalar, kN, kN>;
+  using InputMat = Eigen::Matrix<Scalar, kN, kM>;   ///< B (n x m), as in the contract
+  using InputWeight = Eigen::Matrix<Scalar, kM, kM>;
+  using GainMat = Eigen::Matrix<Scalar, kM, kN>;
+  static_assert(std::is_floating_point<Scalar>::value, "the model's scalar: float or double");
+  static_assert(std::is_same<typename Model::StateVec, StateVec>::value, "StateVec: n x 1");
+  static_assert(std::is_same<typename Model::InputVec, InputVec>::value, "InputVec: m x 1");
+  static_assert(std::is_same<typename Model::StateMat, StateMat>::value, "StateMat: n x n");
+  static_assert(std::is_same<typename Model::InputMat, InputMat>::value, "InputMat: n x m");
+  /// Largest horizon (0: any, DynamicStorage).
+  static constexpr int kMaxKnots = Storage::kMaxKnots;
   static constexpr bool kHasCompactCache = detail::HasLinearizationCache<Model>::value;
   using CompactCache = typename detail::LinearizationCacheOf<Model>::type;
   static constexpr bool kHasLqProducts = kHasCompactCache && detail::HasLqProducts<Model>::value;
-  using LqHessian = Eigen::Matrix<double, kN + kM, kN + kM>;
-  using LqGradient = Eigen::Matrix<double, kN + kM, 1>;
+  using LqHessian = Eigen::Matrix<Scalar, kN + kM, kN + kM>;
+  using LqGradient = Eigen::Matrix<Scalar, kN + kM, 1>;
 
   /// How the linearisation along the trajectory is kept between backward passes.
   enum class CacheMode { kNone = 0, kCompact, kFull };
@@ -121,8 +144,10 @@ class Ilqr {
   }
 
   /// Q = Qf = I, R = I, no bounds, zero references and controls. horizon > 0 reserves.
-  explicit Ilqr(const Model& model, int horizon = 0, const IlqrOptions& options = IlqrOptions{})
+  explicit Ilqr(const Model& model, int horizon = 0,
+                const IlqrOptions& options = ilqr_options_for<Scalar>())
       : model_(model), options_(options), options_valid_(valid(options)) {
+    box_qp_options_ = box_qp_options(options_);
     Q_.setIdentity();
     Qf_.setIdentity();
     R_.setIdentity();
@@ -130,8 +155,8 @@ class Ilqr {
     qf_diag_.setOnes();
     r_diag_.setOnes();
     lux_zero_.setZero();
-    u_min_.setConstant(-std::numeric_limits<double>::infinity());
-    u_max_.setConstant(std::numeric_limits<double>::infinity());
+    u_min_.setConstant(-std::numeric_limits<Scalar>::infinity());
+    u_max_.setConstant(std::numeric_limits<Scalar>::infinity());
     x0_.setZero();
     reserve_stats();
     if (horizon > 0) reserve(horizon);
@@ -140,9 +165,10 @@ class Ilqr {
   // ---- set-up (may allocate) ----------------------------------------------------------------
 
   /// Allocates every per-knot array for N knots (N controls, N+1 states) and resets
-  /// references, controls and gains to zero. Returns false (and empties the arrays) for N < 1.
+  /// references, controls and gains to zero. Returns false (and empties the arrays) for N < 1
+  /// or, with StaticStorage<K>, N > K.
   bool reserve(int N) {
-    horizon_ = N > 0 ? N : 0;
+    horizon_ = N > 0 && (kMaxKnots == 0 || N <= kMaxKnots) ? N : 0;
     cached_from_ = horizon_;
     const std::size_t ns = static_cast<std::size_t>(horizon_ + (horizon_ > 0 ? 1 : 0));
     const std::size_t nu = static_cast<std::size_t>(horizon_);
@@ -155,19 +181,28 @@ class Ilqr {
     k_.assign(nu, InputVec::Zero());
     K_.assign(nu, GainMat::Zero());
     allocate_cache();
-    cost_ = 0.0;
+    cost_ = Scalar(0);
     stats_ = IlqrSolveStats{};
     return horizon_ > 0;
   }
 
   int horizon() const { return horizon_; }
-  /// Bytes held by the per-knot arrays (including the linearisation cache).
+  /// Bytes held by the per-knot arrays (including the linearisation cache): on the heap
+  /// with DynamicStorage, inside the object with StaticStorage (whose arrays all have the
+  /// capacity of K knots).
   std::size_t memory_bytes() const {
     return (x_.capacity() + x_trial_.capacity() + xref_.capacity()) * sizeof(StateVec) +
            (u_.capacity() + u_trial_.capacity() + uref_.capacity() + k_.capacity()) *
                sizeof(InputVec) +
            K_.capacity() * sizeof(GainMat) + compact_cache_.capacity() * sizeof(CompactCache) +
            A_cache_.capacity() * sizeof(StateMat) + B_cache_.capacity() * sizeof(InputMat);
+  }
+  /// Heap bytes held (0 with StaticStorage).
+  std::size_t heap_bytes() const {
+    return x_.heap_bytes() + x_trial_.heap_bytes() + xref_.heap_bytes() + u_.heap_bytes() +
+           u_trial_.heap_bytes() + uref_.heap_bytes() + k_.heap_bytes() + K_.heap_bytes() +
+           compact_cache_.heap_bytes() + A_cache_.heap_bytes() + B_cache_.heap_bytes() +
+           iter_stats_.heap_bytes();
   }
   /// The cache in use (decided by reserve() / set_options() from the options and the model).
   CacheMode cache_mode() const { return cache_mode_; }
@@ -184,6 +219,7 @@ class Ilqr {
   bool set_options(const IlqrOptions& o) {
     if (!valid(o)) return false;
     options_ = o;
+    box_qp_options_ = box_qp_options(o);
     options_valid_ = true;
     reserve_stats();
     allocate_cache();
@@ -224,8 +260,8 @@ class Ilqr {
     return true;
   }
   void clear_input_bounds() {
-    u_min_.setConstant(-std::numeric_limits<double>::infinity());
-    u_max_.setConstant(std::numeric_limits<double>::infinity());
+    u_min_.setConstant(-std::numeric_limits<Scalar>::infinity());
+    u_max_.setConstant(std::numeric_limits<Scalar>::infinity());
     bounded_ = false;
   }
   bool has_input_bounds() const { return bounded_; }
@@ -275,8 +311,7 @@ class Ilqr {
   /// Optimises the controls from the initial state x0, warm-started from the stored control
   /// sequence. Allocation free, exception free.
   IlqrStatus solve(const StateVec& x0) {
-    using Clock = std::chrono::steady_clock;
-    const Clock::time_point t_solve = Clock::now();
+    const typename Clock::time_point t_solve = Clock::now();
     stats_ = IlqrSolveStats{};
     num_iter_stats_ = 0;
     if (horizon_ < 1) return finish(IlqrStatus::kNotReserved, t_solve);
@@ -297,15 +332,16 @@ class Ilqr {
     for (int iter = 0;; ++iter) {
       IlqrIterationStats it;
       it.iteration = iter;
-      const Clock::time_point t_iter = Clock::now();
+      const typename Clock::time_point t_iter = Clock::now();
       // 1. backward pass, restarted with a larger mu until it succeeds
       // A predicted change -dJ(1) below -floor is an increase predicted by the LQ model (floor:
       // the round-off of J itself, or the cost tolerance if larger).
-      const double increase_floor =
-          std::max(options_.cost_tolerance, 64.0 * std::numeric_limits<double>::epsilon()) *
+      const Scalar increase_floor =
+          std::max(static_cast<Scalar>(options_.cost_tolerance),
+                   Scalar(64) * std::numeric_limits<Scalar>::epsilon()) *
           std::abs(cost_);
       BackwardResult bw;
-      double expected_full = 0.0;
+      Scalar expected_full = Scalar(0);
       const long lin_before = stats_.linearizations;
       for (;;) {
         ++stats_.backward_passes;
@@ -327,23 +363,26 @@ class Ilqr {
       stepped = false;
       stats_.final_feedforward_norm = bw.feedforward_norm;
       stats_.final_mu = mu;
-      const Clock::time_point t_bw = Clock::now();
+      const typename Clock::time_point t_bw = Clock::now();
       it.linearizations = static_cast<int>(stats_.linearizations - lin_before);
       it.backward_time_s = seconds(t_iter, t_bw);
       it.mu = mu;
       it.feedforward_norm = bw.feedforward_norm;
       it.clamped_inputs = bw.clamped;
-      it.cost = cost_;
-      it.expected_decrease = expected_full;
+      it.cost = static_cast<double>(cost_);
+      it.expected_decrease = static_cast<double>(expected_full);
       // 2. convergence tests on the fresh backward pass
-      const bool small_step = bw.feedforward_norm <= options_.converged_feedforward_max;
+      const bool small_step =
+          static_cast<double>(bw.feedforward_norm) <= options_.converged_feedforward_max;
       IlqrConvergence conv = IlqrConvergence::kNone;
       if (cost_converged && small_step)
         conv = IlqrConvergence::kCostDecrease;
-      else if (bw.feedforward_norm <= options_.feedforward_tolerance &&
+      else if (static_cast<double>(bw.feedforward_norm) <= options_.feedforward_tolerance &&
                mu <= options_.convergence_mu_max)
         conv = IlqrConvergence::kFeedforward;
-      else if (std::abs(expected_full) <= options_.cost_tolerance * std::abs(cost_) && small_step)
+      else if (std::abs(static_cast<double>(expected_full)) <=
+                   options_.cost_tolerance * std::abs(static_cast<double>(cost_)) &&
+               small_step)
         conv = IlqrConvergence::kExpectedDecrease;
       if (conv != IlqrConvergence::kNone) {
         stats_.convergence = conv;
@@ -357,30 +396,34 @@ class Ilqr {
         return finish(IlqrStatus::kIterationLimit, t_solve);
       }
       // 3. forward pass with backtracking line search
-      double alpha = 1.0;
-      for (int ls = 0; ls < options_.max_line_search; ++ls, alpha *= options_.ls_factor) {
-        const double J_trial = rollout_closed_loop(alpha);
+      Scalar alpha = Scalar(1);
+      const Scalar ls_factor = static_cast<Scalar>(options_.ls_factor);
+      const Scalar armijo = static_cast<Scalar>(options_.armijo);
+      for (int ls = 0; ls < options_.max_line_search; ++ls, alpha *= ls_factor) {
+        const Scalar J_trial = rollout_closed_loop(alpha);
         ++stats_.rollouts;
         ++it.line_search_trials;
-        const double expected = -(alpha * bw.dV1 + alpha * alpha * bw.dV2);
-        const double actual = cost_ - J_trial;
-        it.expected_decrease = expected;
-        if (std::isfinite(J_trial) && actual > 0.0 && actual >= options_.armijo * expected) {
-          std::swap(x_, x_trial_);
-          std::swap(u_, u_trial_);
+        const Scalar expected = -(alpha * bw.dV1 + alpha * alpha * bw.dV2);
+        const Scalar actual = cost_ - J_trial;
+        it.expected_decrease = static_cast<double>(expected);
+        if (std::isfinite(J_trial) && actual > Scalar(0) && actual >= armijo * expected) {
+          x_.swap(x_trial_);
+          u_.swap(u_trial_);
           it.accepted = true;
-          it.alpha = alpha;
-          it.cost_decrease = actual;
+          it.alpha = static_cast<double>(alpha);
+          it.cost_decrease = static_cast<double>(actual);
           // only a full step says the model has nothing left to give
-          cost_converged = ls == 0 && actual < options_.cost_tolerance * std::abs(cost_);
+          cost_converged = ls == 0 && static_cast<double>(actual) <
+                                          options_.cost_tolerance *
+                                              std::abs(static_cast<double>(cost_));
           cost_ = J_trial;
           cached_from_ = horizon_;  // new trajectory: its linearisation is not cached yet
           stepped = true;
           break;
         }
       }
-      it.cost = cost_;
-      const Clock::time_point t_fw = Clock::now();
+      it.cost = static_cast<double>(cost_);
+      const typename Clock::time_point t_fw = Clock::now();
       it.forward_time_s = seconds(t_bw, t_fw);
       it.time_s = seconds(t_iter, t_fw);
       if (it.accepted) {
@@ -402,10 +445,10 @@ class Ilqr {
   /// returns J (NaN on a non-finite state); compute_gains() runs one backward pass at the
   /// current trajectory (time-varying LQR about it) and returns false if Quu + mu I is not PD
   /// or a value is non-finite. With bounds the box QP is used unless `unconstrained`.
-  double rollout(const StateVec& x0) {
+  Scalar rollout(const StateVec& x0) {
     x0_ = x0;
     for (int t = 0; t < horizon_; ++t) clamp_input(u_[idx(t)]);
-    cost_ = horizon_ > 0 ? rollout_open_loop() : 0.0;
+    cost_ = horizon_ > 0 ? rollout_open_loop() : Scalar(0);
     cached_from_ = horizon_;
     return cost_;
   }
@@ -415,20 +458,20 @@ class Ilqr {
     return last_backward_.ok;
   }
   /// Expected decrease -dJ(alpha) of the last compute_gains().
-  double expected_decrease(double alpha) const {
+  Scalar expected_decrease(Scalar alpha) const {
     return -(alpha * last_backward_.dV1 + alpha * alpha * last_backward_.dV2);
   }
 
   /// The line search's closed-loop trial rollout at step alpha with the gains of the last
   /// backward pass, into the trial arrays (the trajectory and the cache are unchanged);
   /// returns its cost (NaN when it diverges). For benchmarks and diagnostics.
-  double trial_rollout(double alpha) { return rollout_closed_loop(alpha); }
+  Scalar trial_rollout(Scalar alpha) { return rollout_closed_loop(alpha); }
 
   // ---- results --------------------------------------------------------------------------------
 
   IlqrStatus status() const { return stats_.status; }
   /// J of the current trajectory (x*, u* after a solve).
-  double cost() const { return cost_; }
+  Scalar cost() const { return cost_; }
   const IlqrSolveStats& stats() const { return stats_; }
   int num_iteration_stats() const { return num_iter_stats_; }
   const IlqrIterationStats& iteration(int i) const { return iter_stats_[static_cast<std::size_t>(i)]; }
@@ -449,34 +492,37 @@ class Ilqr {
   const Model& model() const { return model_; }
 
   /// Stage cost l_t(x, u) and terminal cost l_N(x) with the stored weights and references.
-  double stage_cost(int t, const StateVec& x, const InputVec& u) const {
+  Scalar stage_cost(int t, const StateVec& x, const InputVec& u) const {
     const StateVec e = x - xref_[idx(t)];
     const InputVec du = u - uref_[idx(t)];
     if (diagonal_weights_)
-      return 0.5 * e.dot(q_diag_.cwiseProduct(e)) + 0.5 * du.dot(r_diag_.cwiseProduct(du));
-    return 0.5 * e.dot(Q_.lazyProduct(e)) + 0.5 * du.dot(R_.lazyProduct(du));
+      return Scalar(0.5) * e.dot(q_diag_.cwiseProduct(e)) +
+             Scalar(0.5) * du.dot(r_diag_.cwiseProduct(du));
+    return Scalar(0.5) * e.dot(Q_.lazyProduct(e)) + Scalar(0.5) * du.dot(R_.lazyProduct(du));
   }
-  double terminal_cost(const StateVec& x) const {
+  Scalar terminal_cost(const StateVec& x) const {
     const StateVec e = x - xref_[idx(horizon_)];
-    if (diagonal_weights_) return 0.5 * e.dot(qf_diag_.cwiseProduct(e));
-    return 0.5 * e.dot(Qf_.lazyProduct(e));
+    if (diagonal_weights_) return Scalar(0.5) * e.dot(qf_diag_.cwiseProduct(e));
+    return Scalar(0.5) * e.dot(Qf_.lazyProduct(e));
   }
 
  private:
   struct BackwardResult {
     bool ok = false;
     bool non_finite = false;
-    double dV1 = 0.0;  ///< first-order term of the expected change dJ(alpha)
-    double dV2 = 0.0;  ///< second-order term
-    double feedforward_norm = 0.0;
+    Scalar dV1 = Scalar(0);  ///< first-order term of the expected change dJ(alpha)
+    Scalar dV2 = Scalar(0);  ///< second-order term
+    Scalar feedforward_norm = Scalar(0);
     int clamped = 0;
   };
 
   static std::size_t idx(int t) { return static_cast<std::size_t>(t); }
   template <typename Derived>
   static bool symmetric(const Eigen::MatrixBase<Derived>& W) {
-    const double scale = std::max(1.0, W.cwiseAbs().maxCoeff());
-    return (W - W.transpose()).cwiseAbs().maxCoeff() <= 1e-12 * scale;
+    const Scalar scale = std::max(Scalar(1), W.cwiseAbs().maxCoeff());
+    const Scalar tol = std::max(static_cast<Scalar>(1e-12),
+                                Scalar(16) * std::numeric_limits<Scalar>::epsilon());
+    return (W - W.transpose()).cwiseAbs().maxCoeff() <= tol * scale;
   }
   static bool valid(const IlqrOptions& o) {
     return o.max_iterations >= 0 && o.max_line_search >= 1 && o.ls_factor > 0.0 &&
@@ -486,13 +532,26 @@ class Ilqr {
            o.box_qp.max_iterations >= 1 && o.box_qp.step_factor > 0.0 &&
            o.box_qp.step_factor < 1.0;
   }
-  static double seconds(std::chrono::steady_clock::time_point a,
-                        std::chrono::steady_clock::time_point b) {
+  static double seconds(typename Clock::time_point a, typename Clock::time_point b) {
     return std::chrono::duration<double>(b - a).count();
   }
+  static BoxQpOptions<Scalar> box_qp_options(const IlqrOptions& o) {
+    BoxQpOptions<Scalar> b;
+    b.max_iterations = o.box_qp.max_iterations;
+    b.gradient_tolerance = static_cast<Scalar>(o.box_qp.gradient_tolerance);
+    b.relative_improvement_tolerance = static_cast<Scalar>(o.box_qp.relative_improvement_tolerance);
+    b.step_factor = static_cast<Scalar>(o.box_qp.step_factor);
+    b.min_step = static_cast<Scalar>(o.box_qp.min_step);
+    b.armijo = static_cast<Scalar>(o.box_qp.armijo);
+    return b;
+  }
 
+  /// The iteration log: max_iterations + 1 entries (DynamicStorage) or the static capacity
+  /// (later iterations are counted in num_iteration_stats() but not logged).
   void reserve_stats() {
-    const std::size_t need = static_cast<std::size_t>(options_.max_iterations) + 1;
+    std::size_t need = static_cast<std::size_t>(options_.max_iterations) + 1;
+    if (need > iter_stats_.capacity() && !decltype(iter_stats_)::kDynamic)
+      need = iter_stats_.capacity();
     if (iter_stats_.size() < need) iter_stats_.resize(need);
   }
 
@@ -500,11 +559,11 @@ class Ilqr {
     if (bounded_) u = u.cwiseMax(u_min_).cwiseMin(u_max_);
   }
 
-  IlqrStatus finish(IlqrStatus s, std::chrono::steady_clock::time_point t0) {
+  IlqrStatus finish(IlqrStatus s, typename Clock::time_point t0) {
     stats_.status = s;
     stats_.final_cost = cost_;
     stats_.iterations = num_iter_stats_;
-    stats_.solve_time_s = seconds(t0, std::chrono::steady_clock::now());
+    stats_.solve_time_s = seconds(t0, Clock::now());
     return s;
   }
 
@@ -529,22 +588,22 @@ class Ilqr {
   }
 
   /// x_{t+1} = step(x_t, u_t) from x0 with the stored controls; returns J.
-  double rollout_open_loop() {
+  Scalar rollout_open_loop() {
     x_[0] = x0_;
-    double J = 0.0;
+    Scalar J = Scalar(0);
     for (int t = 0; t < horizon_; ++t) {
       J += stage_cost(t, x_[idx(t)], u_[idx(t)]);
       model_.step(x_[idx(t)], u_[idx(t)], x_[idx(t + 1)]);
     }
     J += terminal_cost(x_[idx(horizon_)]);
-    if (!x_[idx(horizon_)].allFinite()) return std::numeric_limits<double>::quiet_NaN();
+    if (!x_[idx(horizon_)].allFinite()) return std::numeric_limits<Scalar>::quiet_NaN();
     return J;
   }
 
   /// Trial trajectory into x_trial_, u_trial_ with the feedback law of step alpha; returns J.
-  double rollout_closed_loop(double alpha) {
+  Scalar rollout_closed_loop(Scalar alpha) {
     x_trial_[0] = x0_;
-    double J = 0.0;
+    Scalar J = Scalar(0);
     for (int t = 0; t < horizon_; ++t) {
       const std::size_t i = idx(t);
       InputVec& u = u_trial_[i];
@@ -553,10 +612,10 @@ class Ilqr {
       clamp_input(u);
       J += stage_cost(t, x_trial_[i], u);
       model_.step(x_trial_[i], u, x_trial_[i + 1]);
-      if (!std::isfinite(J)) return std::numeric_limits<double>::quiet_NaN();
+      if (!std::isfinite(J)) return std::numeric_limits<Scalar>::quiet_NaN();
     }
     J += terminal_cost(x_trial_[idx(horizon_)]);
-    if (!x_trial_[idx(horizon_)].allFinite()) return std::numeric_limits<double>::quiet_NaN();
+    if (!x_trial_[idx(horizon_)].allFinite()) return std::numeric_limits<Scalar>::quiet_NaN();
     return J;
   }
 
@@ -568,13 +627,15 @@ class Ilqr {
     const std::size_t nu = static_cast<std::size_t>(horizon_);
     if (mode != cache_mode_ || (mode == CacheMode::kCompact && compact_cache_.size() != nu) ||
         (mode == CacheMode::kFull && A_cache_.size() != nu)) {
-      AlignedVector<CompactCache>().swap(compact_cache_);
-      AlignedVector<StateMat>().swap(A_cache_);
-      AlignedVector<InputMat>().swap(B_cache_);
-      if (mode == CacheMode::kCompact) compact_cache_.resize(nu);
-      if (mode == CacheMode::kFull) {
-        A_cache_.resize(nu);
-        B_cache_.resize(nu);
+      compact_cache_.release();
+      A_cache_.release();
+      B_cache_.release();
+      // StaticStorage without room for the cache (see storage.hpp): relinearise instead
+      if (mode == CacheMode::kCompact && !compact_cache_.resize(nu)) mode = CacheMode::kNone;
+      if (mode == CacheMode::kFull && !(A_cache_.resize(nu) && B_cache_.resize(nu))) {
+        A_cache_.release();
+        B_cache_.release();
+        mode = CacheMode::kNone;
       }
       cache_mode_ = mode;
     }
@@ -636,7 +697,7 @@ class Ilqr {
   void structured_q_function(std::size_t i) {
     if constexpr (kHasLqProducts) {
       model_.lq_products(current_cache(i), P_, p_, lq_H_, lq_g_);
-      riccati_q_function_from_products<kN, kM, double>(lq_H_, lq_g_, Q_, lux_zero_, R_, lx_, lu_,
+      riccati_q_function_from_products<kN, kM, Scalar>(lq_H_, lq_g_, Q_, lux_zero_, R_, lx_, lu_,
                                                        qf_);
     } else {
       (void)i;
@@ -644,12 +705,12 @@ class Ilqr {
   }
 
   /// riccati_expected_change at knot i with A^T p0, B^T p0 from the model's lq_gradient.
-  void structured_expected_change(std::size_t i, double& d1, double& d2) {
+  void structured_expected_change(std::size_t i, Scalar& d1, Scalar& d2) {
     if constexpr (kHasLqProducts) {
       model_.lq_gradient(current_cache(i), p0_, lq_g_);
       const StateVec ATp0 = lq_g_.template head<kN>();
       const InputVec BTp0 = lq_g_.template tail<kM>();
-      riccati_expected_change_from_products<kN, kM, double>(ATp0, BTp0, lx_, lu_, qf_, K_[i],
+      riccati_expected_change_from_products<kN, kM, Scalar>(ATp0, BTp0, lx_, lu_, qf_, K_[i],
                                                             k_[i], p0_, d1, d2);
     } else {
       (void)i;
@@ -660,9 +721,10 @@ class Ilqr {
 
   /// Regularisation scale s (see IlqrRegularization): max(floor, max_i |M_ii|) or 1.
   template <typename Derived>
-  double regularization_scale(const Eigen::MatrixBase<Derived>& M) const {
-    if (!options_.scale_regularization) return 1.0;
-    return std::max(options_.regularization_scale_floor, M.diagonal().cwiseAbs().maxCoeff());
+  Scalar regularization_scale(const Eigen::MatrixBase<Derived>& M) const {
+    if (!options_.scale_regularization) return Scalar(1);
+    return std::max(static_cast<Scalar>(options_.regularization_scale_floor),
+                    M.diagonal().cwiseAbs().maxCoeff());
   }
 
   /// Backward pass at the current (x_, u_) with regularisation mu; fills K_, k_.
@@ -698,26 +760,26 @@ class Ilqr {
         lu_.noalias() = R_.lazyProduct(du_);
       }
       // regularisation of P+ (state) needs P+ before the Q-function consumes it
-      const double mu_s = state_reg ? mu * regularization_scale(P_) : 0.0;
+      const Scalar mu_s = state_reg ? static_cast<Scalar>(mu) * regularization_scale(P_) : Scalar(0);
       if (structured)
         structured_q_function(i);
       else
-        riccati_q_function<kN, kM, double>(A_, B_, P_, p_, Q_, lux_zero_, R_, lx_, lu_, qf_, ws_);
+        riccati_q_function<kN, kM, Scalar>(A_, B_, P_, p_, Q_, lux_zero_, R_, lx_, lu_, qf_, ws_);
       // regularised Hessians Huu_, Hux_ for the gains (Tassa 2012; see ilqr_types.hpp)
       Huu_ = qf_.Quu;
       Hux_ = qf_.Qux;
       if (state_reg) {
-        if (mu_s > 0.0) {  // B^T (mu s I) B and B^T (mu s I) A
+        if (mu_s > Scalar(0)) {  // B^T (mu s I) B and B^T (mu s I) A
           Huu_.noalias() += mu_s * (B_.transpose() * B_);
           Hux_.noalias() += mu_s * (B_.transpose() * A_);
         }
       } else {
-        Huu_.diagonal().array() += mu * regularization_scale(qf_.Quu);
+        Huu_.diagonal().array() += static_cast<Scalar>(mu) * regularization_scale(qf_.Quu);
       }
       if (use_box) {
         lo_ = u_min_ - u_[i];
         hi_ = u_max_ - u_[i];
-        const BoxQpStatus s = box_qp<kM, double>(Huu_, qf_.Qu, lo_, hi_, k_[i], options_.box_qp, qp_);
+        const BoxQpStatus s = box_qp<kM, Scalar>(Huu_, qf_.Qu, lo_, hi_, k_[i], box_qp_options_, qp_);
         if (!box_qp_usable(s)) {
           r.non_finite = (s == BoxQpStatus::kNonFinite || s == BoxQpStatus::kInvalidBounds);
           return r;
@@ -730,7 +792,7 @@ class Ilqr {
         qreg_.Quu = Huu_;
         qreg_.Qux = Hux_;
         qreg_.Qu = qf_.Qu;
-        const RiccatiStatus s = riccati_gains<kN, kM, double>(qreg_, 0.0, K_[i], k_[i], ws_);
+        const RiccatiStatus s = riccati_gains<kN, kM, Scalar>(qreg_, Scalar(0), K_[i], k_[i], ws_);
         if (s != RiccatiStatus::kOk) {
           r.non_finite = (s == RiccatiStatus::kNonFinite) || !qf_.Quu.allFinite();
           return r;
@@ -740,11 +802,11 @@ class Ilqr {
       if (structured)
         structured_expected_change(i, r.dV1, r.dV2);
       else
-        riccati_expected_change<kN, kM, double>(A_, B_, lx_, lu_, qf_, K_[i], k_[i], p0_, r.dV1,
+        riccati_expected_change<kN, kM, Scalar>(A_, B_, lx_, lu_, qf_, K_[i], k_[i], p0_, r.dV1,
                                                 r.dV2);
-      riccati_value<kN, kM, double>(qf_, K_[i], k_[i], P_, p_);
-      const double ff = k_[i].template lpNorm<Eigen::Infinity>() /
-                        (1.0 + u_[i].template lpNorm<Eigen::Infinity>());
+      riccati_value<kN, kM, Scalar>(qf_, K_[i], k_[i], P_, p_);
+      const Scalar ff = k_[i].template lpNorm<Eigen::Infinity>() /
+                        (Scalar(1) + u_[i].template lpNorm<Eigen::Infinity>());
       r.feedforward_norm = std::max(r.feedforward_norm, ff);
     }
     if (!P_.allFinite() || !p_.allFinite() || !std::isfinite(r.dV1) || !std::isfinite(r.dV2)) {
@@ -755,11 +817,21 @@ class Ilqr {
     return r;
   }
 
+  static constexpr int kStateKnots = kMaxKnots > 0 ? kMaxKnots + 1 : 0;
+  // StaticStorage: the compact cache has K entries when the storage asks for a cache (else a
+  // placeholder of 1); the full cache (A, B: 7 kB a knot for the slung load) only for models
+  // without the compact one
+  static constexpr int kCacheKnots = kMaxKnots > 0 ? Storage::kCacheKnots : 0;
+  static constexpr int kFullCacheKnots =
+      kMaxKnots > 0 ? (kHasCompactCache ? 1 : Storage::kCacheKnots) : 0;
   template <typename T>
-  using AlignedVector = std::vector<T, Eigen::aligned_allocator<T>>;
+  using StateArray = KnotArray<T, kStateKnots>;  ///< N + 1 entries
+  template <typename T>
+  using ControlArray = KnotArray<T, kMaxKnots>;  ///< N entries
 
   Model model_;
   IlqrOptions options_;
+  BoxQpOptions<Scalar> box_qp_options_;
   bool options_valid_ = true;
   int horizon_ = 0;
   // cost and bounds
@@ -772,20 +844,20 @@ class Ilqr {
   InputVec u_min_, u_max_;
   bool bounded_ = false;
   // per-knot storage
-  AlignedVector<StateVec> x_, x_trial_, xref_;
-  AlignedVector<InputVec> u_, u_trial_, uref_, k_;
-  AlignedVector<GainMat> K_;
+  StateArray<StateVec> x_, x_trial_, xref_;
+  ControlArray<InputVec> u_, u_trial_, uref_, k_;
+  ControlArray<GainMat> K_;
   // linearisation cache: knots t >= cached_from_ of the current trajectory are cached
   CacheMode cache_mode_ = CacheMode::kNone;
-  AlignedVector<CompactCache> compact_cache_;
+  KnotArray<CompactCache, kCacheKnots> compact_cache_;
   CompactCache scratch_cache_{};  ///< the knot's cache when no cache is kept
   LqHessian lq_H_;
   LqGradient lq_g_;
-  AlignedVector<StateMat> A_cache_;
-  AlignedVector<InputMat> B_cache_;
+  KnotArray<StateMat, kFullCacheKnots> A_cache_;
+  KnotArray<InputMat, kFullCacheKnots> B_cache_;
   int cached_from_ = 0;
   StateVec x0_;
-  double cost_ = 0.0;
+  Scalar cost_ = Scalar(0);
   // backward-pass workspace
   StateMat A_, P_;
   InputMat B_;
@@ -793,12 +865,12 @@ class Ilqr {
   InputVec du_, lu_, lo_, hi_;
   InputWeight Huu_;
   GainMat Hux_;
-  QFunction<kN, kM, double> qf_, qreg_;
-  RiccatiWorkspace<kN, kM, double> ws_;
-  BoxQpResult<kM, double> qp_;
+  QFunction<kN, kM, Scalar> qf_, qreg_;
+  RiccatiWorkspace<kN, kM, Scalar> ws_;
+  BoxQpResult<kM, Scalar> qp_;
   // statistics
   IlqrSolveStats stats_;
-  std::vector<IlqrIterationStats> iter_stats_;
+  KnotArray<IlqrIterationStats, Storage::kIterationLog> iter_stats_;
   int num_iter_stats_ = 0;
   BackwardResult last_backward_{};
   IlqrProgressCallback callback_ = nullptr;

@@ -8,16 +8,30 @@
 //   W         = [1, 0, -s_theta; 0, c_phi, s_phi c_theta; 0, -s_phi, c_phi c_theta]
 //   xi_1..4^k = xi_Q^k + L_Q (e1, e2, -e1, -e2)                rotor hubs (eq. 5)
 #include <cmath>
+#include <type_traits>
 
 #include "slungload/params.hpp"
 #include "slungload/state.hpp"
 
 namespace slungload {
 
-/// A double constant (parameter) in scalar type S, without narrowing warnings for float.
+namespace detail {
+/// The real type under S: S itself, or the value type of an autodiff scalar.
+template <typename S, class = void>
+struct RealOf {
+  using type = S;
+};
+template <typename S>
+struct RealOf<S, std::void_t<typename S::Real>> {
+  using type = typename S::Real;
+};
+}  // namespace detail
+
+/// A double constant (parameter) in scalar type S, without narrowing warnings for float (nor
+/// for an autodiff scalar over float).
 template <typename S>
 inline S cst(double v) {
-  return static_cast<S>(v);
+  return S(static_cast<typename detail::RealOf<S>::type>(v));
 }
 
 /// Rope unit vector rho(alpha, beta) and its partial derivatives up to second order.

@@ -26,7 +26,10 @@
 //   - a non-finite measurement: no replan; the plan's open-loop u*_i (or the LQR's trim hold).
 // Work per call: a replan call costs `iterations` x (H linearisations + H Riccati steps + H
 // to (1 + max_line_search) H model steps) plus one rollout of H steps; other calls cost one
-// m x n gain product. Nothing allocates after construction.
+// m x n gain product. Nothing allocates after construction; with StaticStorage<K>
+// (storage.hpp) nothing allocates at all: the plan and the solver's arrays are members.
+// The scalar is the model's (double or float); time, the reference and the trim used to build
+// the reference states are double (the reference is sampled in double, then rounded).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -39,6 +42,7 @@
 #include "slungload/ilqr.hpp"
 #include "slungload/lqr.hpp"
 #include "slungload/reference.hpp"
+#include "slungload/storage.hpp"
 #include "slungload/tracking.hpp"
 
 namespace slungload {
@@ -65,31 +69,37 @@ struct MpcStats {
   IlqrStatus last_solve = IlqrStatus::kNotSolved;
 };
 
-template <class Model, class Clock = std::chrono::steady_clock>
+template <class Model, class Clock = std::chrono::steady_clock, class Storage = DynamicStorage>
 class Mpc {
  public:
-  using Solver = Ilqr<Model>;
+  using Solver = Ilqr<Model, Storage, Clock>;
+  using Scalar = typename Solver::Scalar;
   using StateVec = typename Solver::StateVec;
   using InputVec = typename Solver::InputVec;
   using StateMat = typename Solver::StateMat;
   using InputWeight = typename Solver::InputWeight;
   using GainMat = typename Solver::GainMat;
-  using FallbackLqr = Lqr<Model::kStates, Model::kInputs, double>;
+  using FallbackLqr = Lqr<Model::kStates, Model::kInputs, Scalar>;
+  static constexpr int kMaxKnots = Solver::kMaxKnots;
 
-  /// All storage is allocated here (the solver's per-knot arrays and the plan buffer).
-  Mpc(const Model& model, const MpcOptions& options, const IlqrOptions& ilqr = IlqrOptions{})
-      : options_(options), solver_(model, options.horizon > 0 ? options.horizon : 1) {
+  /// All storage is allocated here (the solver's per-knot arrays and the plan buffer; with
+  /// StaticStorage<K> nothing is: a horizon above K makes valid() false).
+  Mpc(const Model& model, const MpcOptions& options,
+      const IlqrOptions& ilqr = ilqr_options_for<Scalar>())
+      : options_(options), solver_(model, clamp_horizon(options.horizon)) {
     IlqrOptions o = ilqr;
     o.max_iterations = options.iterations;
     o.refresh_gains = false;
     o.unconstrained_warmup = 0;
-    valid_ = solver_.set_options(o) && options.horizon >= 1 && options.iterations >= 1 &&
+    valid_ = solver_.set_options(o) && options.horizon >= 1 &&
+             (kMaxKnots == 0 || options.horizon <= kMaxKnots) && options.iterations >= 1 &&
              options.replan_period > 0.0 && options.control_dt > 0.0 &&
              std::isfinite(options.max_cost) && model.dt() > 0.0;
     const int H = solver_.horizon();
     px_.assign(static_cast<std::size_t>(H + 1), StateVec::Zero());
     pu_.assign(static_cast<std::size_t>(H), InputVec::Zero());
     pK_.assign(static_cast<std::size_t>(H), GainMat::Zero());
+    x_trim_ref_.setZero();
     h_ = model.dt();
     replan_every_ = static_cast<long>(std::lround(options.replan_period / options.control_dt));
     if (replan_every_ < 1) replan_every_ = 1;
@@ -114,6 +124,8 @@ class Mpc {
     reference_ = &reference;
     x_trim_ = x_trim;
     u_trim_ = u_trim;
+    x_trim_ref_ = x_trim.template cast<double>();
+    u_trim_ref_ = u_trim.template cast<double>();
     t_start_ = t_start;
     reset();
   }
@@ -160,14 +172,19 @@ class Mpc {
   const InputVec& plan_control(int i) const { return pu_[static_cast<std::size_t>(i)]; }
   const Solver& solver() const noexcept { return solver_; }
   Solver& solver() noexcept { return solver_; }
-  /// Bytes of the MPC's storage: the object, the solver's per-knot arrays and the plan buffer.
+  /// Bytes of the MPC's storage: the object (with StaticStorage every array is inside it)
+  /// and what it holds on the heap (DynamicStorage: the solver's per-knot arrays and the plan).
   std::size_t workspace_bytes() const {
-    return sizeof(*this) + solver_.memory_bytes() +
-           (px_.capacity()) * sizeof(StateVec) + pu_.capacity() * sizeof(InputVec) +
-           pK_.capacity() * sizeof(GainMat);
+    return sizeof(*this) + solver_.heap_bytes() + px_.heap_bytes() + pu_.heap_bytes() +
+           pK_.heap_bytes();
   }
 
  private:
+  static int clamp_horizon(int h) noexcept {
+    if (h < 1) return 1;
+    return kMaxKnots > 0 && h > kMaxKnots ? kMaxKnots : h;
+  }
+
   ControlStatus count(ControlStatus s) noexcept {
     if (s == ControlStatus::kFallback) ++stats_.fallback_steps;
     return s;
@@ -198,7 +215,7 @@ class Mpc {
           continue;
         }
         const std::size_t k = static_cast<std::size_t>(j);
-        const double frac = std::max(0.0, s - static_cast<double>(j));
+        const Scalar frac = static_cast<Scalar>(std::max(0.0, s - static_cast<double>(j)));
         warm_u_ = pu_[k] + frac * (pu_[k + 1] - pu_[k]);
         solver_.set_control(i, warm_u_);
       }
@@ -207,13 +224,13 @@ class Mpc {
     }
     // 2. references over the horizon
     const bool ref_ok =
-        set_tracking_reference(solver_, *reference_, x_trim_, u_trim_, t - t_start_, h_);
+        set_tracking_reference(solver_, *reference_, x_trim_ref_, u_trim_ref_, t - t_start_, h_);
     // 3. iterations
     const IlqrStatus st = ref_ok ? solver_.solve(x) : IlqrStatus::kNonFinite;
     stats_.last_solve = st;
     stats_.iterations_last = solver_.stats().iterations;
     stats_.iterations_total += solver_.stats().iterations;
-    const double J = solver_.cost();
+    const double J = static_cast<double>(solver_.cost());
     const bool ok = (st == IlqrStatus::kConverged || st == IlqrStatus::kIterationLimit) &&
                     std::isfinite(J) && J <= options_.max_cost;
     if (ok) {
@@ -240,8 +257,9 @@ class Mpc {
   ControlStatus plan_law(double t, const StateVec& x, InputVec& u) const noexcept {
     const int i = knot_of(t);
     const std::size_t k = static_cast<std::size_t>(i);
-    double frac = (t - t_plan_) / h_ - static_cast<double>(i);
-    frac = frac < 0.0 ? 0.0 : (frac > 1.0 ? 1.0 : frac);
+    double frac_d = (t - t_plan_) / h_ - static_cast<double>(i);
+    frac_d = frac_d < 0.0 ? 0.0 : (frac_d > 1.0 ? 1.0 : frac_d);
+    const Scalar frac = static_cast<Scalar>(frac_d);
     u = pu_[k];
     u.noalias() += pK_[k] * (x - px_[k] - frac * (px_[k + 1] - px_[k]));
     if (!u.allFinite()) {
@@ -266,8 +284,9 @@ class Mpc {
   /// No plan covers t: the LQR about the trim tracking the current reference, or the trim.
   ControlStatus lqr_or_trim(double t, const StateVec& x, InputVec& u) const noexcept {
     if (fallback_ != nullptr && fallback_->designed()) {
-      StateVec x_ref;
-      reference_state(*reference_, x_trim_, t - t_start_, x_ref);
+      VectorX x_ref_d;
+      reference_state(*reference_, x_trim_ref_, t - t_start_, x_ref_d);
+      const StateVec x_ref = x_ref_d.template cast<Scalar>();
       fallback_->control(t, x, x_ref, u);
       clamp_to_bounds(u, solver_.input_lower_bound(), solver_.input_upper_bound());
     } else {
@@ -277,8 +296,7 @@ class Mpc {
     return ControlStatus::kFallback;
   }
 
-  template <typename T>
-  using AlignedVector = std::vector<T, Eigen::aligned_allocator<T>>;
+  static constexpr int kStateKnots = kMaxKnots > 0 ? kMaxKnots + 1 : 0;
 
   MpcOptions options_;
   Solver solver_;
@@ -287,15 +305,17 @@ class Mpc {
   const FallbackLqr* fallback_ = nullptr;
   StateVec x_trim_;
   InputVec u_trim_;
+  VectorX x_trim_ref_;  ///< the trim in double, for the reference states
+  VectorU u_trim_ref_ = VectorU::Zero();
   InputVec warm_u_;
   double t_start_ = 0.0;
   double h_ = 0.01;
   long replan_every_ = 10;
   long calls_since_replan_ = 0;
   // the plan in force
-  AlignedVector<StateVec> px_;
-  AlignedVector<InputVec> pu_;
-  AlignedVector<GainMat> pK_;
+  KnotArray<StateVec, kStateKnots> px_;
+  KnotArray<InputVec, kMaxKnots> pu_;
+  KnotArray<GainMat, kMaxKnots> pK_;
   double t_plan_ = 0.0;
   bool have_plan_ = false;
   bool plan_fresh_ = false;

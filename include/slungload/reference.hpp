@@ -26,10 +26,12 @@ struct PayloadSample {
 };
 
 /// The reference interface (virtual: the apps choose the reference at run time; a flight
-/// stack may implement its own).
+/// stack may implement its own). The destructor is protected and not virtual: the core never
+/// owns or deletes a reference through this interface, so a reference's vtable holds no
+/// deleting destructor and a firmware using one links without operator delete (the apps own
+/// theirs through a type-erasing handle, src/io/reference_factory.hpp).
 class PayloadReference {
  public:
-  virtual ~PayloadReference() = default;
   /// The payload's desired motion at time t >= 0 [s]. Must be finite for every t >= 0.
   virtual void sample(double t, PayloadSample& s) const noexcept = 0;
   /// Short name for logs and summaries ("spiral", "hover", ...).
@@ -39,6 +41,7 @@ class PayloadReference {
   PayloadReference() = default;
   PayloadReference(const PayloadReference&) = default;
   PayloadReference& operator=(const PayloadReference&) = default;
+  ~PayloadReference() = default;
 };
 
 /// x_ref = x_trim with the payload position and velocity replaced by the sample's.

@@ -12,8 +12,9 @@
 //   P = Qxx + K^T Quu K + K^T Qux + Qux^T K,   p = Qx + K^T Quu k + K^T Qu + Qux^T k
 // and the unconstrained minimiser is K = -Quu^-1 Qux, k = -Quu^-1 Qu (Quu factored by LLT;
 // a failed factorisation is reported, never thrown).
-#include <Eigen/Cholesky>
 #include <Eigen/Core>
+
+#include "slungload/box_qp.hpp"
 
 namespace slungload {
 
@@ -49,7 +50,7 @@ struct RiccatiWorkspace {
   Eigen::Matrix<S, N, N + M> AB;
   Eigen::Matrix<S, N, N + M> PAB;
   Eigen::Matrix<S, N + M, N + M> H;
-  Eigen::LLT<Eigen::Matrix<S, M, M>> llt;
+  Eigen::Matrix<S, M, M> Quu_inv;  ///< (Quu + mu I)^-1 of the last riccati_gains
 };
 
 /// Q-function terms at one knot. lxx, lux, luu, lx, lu: stage cost; P_next, p_next: next value.
@@ -93,17 +94,21 @@ inline void riccati_q_function_from_products(const Eigen::Matrix<S, N + M, N + M
   qf.Qu = lu + g.template tail<M>();
 }
 
-/// Unconstrained gains K = -(Quu + mu I)^-1 Qux, k = -(Quu + mu I)^-1 Qu.
+/// Unconstrained gains K = -(Quu + mu I)^-1 Qux, k = -(Quu + mu I)^-1 Qu, with the M x M
+/// inverse by Gauss-Jordan (box_qp.hpp spd_inverse: its pivots are positive iff Quu + mu I is
+/// PD, so it is also the PD test) and coefficient-based products: no blocked triangular solve
+/// with 26 right-hand sides, whose Eigen kernel keeps a heap path a firmware cannot link.
 template <int N, int M, typename S>
 inline RiccatiStatus riccati_gains(const QFunction<N, M, S>& qf, S mu,
                                    Eigen::Matrix<S, M, N>& K, Eigen::Matrix<S, M, 1>& k,
                                    RiccatiWorkspace<N, M, S>& ws) {
-  Eigen::Matrix<S, M, M> Quu = qf.Quu;
-  Quu.diagonal().array() += mu;
-  ws.llt.compute(Quu);
-  if (ws.llt.info() != Eigen::Success) return RiccatiStatus::kNotPositiveDefinite;
-  K = -ws.llt.solve(qf.Qux);
-  k = -ws.llt.solve(qf.Qu);
+  ws.Quu_inv = qf.Quu;
+  ws.Quu_inv.diagonal().array() += mu;
+  if (!spd_inverse<M, S>(ws.Quu_inv)) {
+    return qf.Quu.allFinite() ? RiccatiStatus::kNotPositiveDefinite : RiccatiStatus::kNonFinite;
+  }
+  K.noalias() = -(ws.Quu_inv.lazyProduct(qf.Qux));
+  k.noalias() = -(ws.Quu_inv.lazyProduct(qf.Qu));
   if (!K.allFinite() || !k.allFinite()) return RiccatiStatus::kNonFinite;
   return RiccatiStatus::kOk;
 }

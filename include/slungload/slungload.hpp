@@ -23,3 +23,4 @@
 #include "slungload/reference_paths.hpp"
 #include "slungload/mpc.hpp"
 #include "slungload/ilqr_warm_start.hpp"
+#include "slungload/storage.hpp"

@@ -5,7 +5,8 @@
 //   xref_t = reference_state(reference(t0 + t dt), x_trim),  t = 0 .. N
 //   uref_t = u_trim,                                         t = 0 .. N-1
 //
-// Solver: anything with horizon(), set_reference(t, x) and set_input_reference(u) (ilqr.hpp).
+// Solver: anything with horizon(), set_reference(t, x) and set_input_reference(u) (ilqr.hpp)
+// and a Scalar (double or float: the references are built in double and rounded to it).
 #include "slungload/reference.hpp"
 #include "slungload/state.hpp"
 
@@ -24,9 +25,9 @@ inline bool set_tracking_reference(Solver& solver, const PayloadReference& refer
     reference.sample(t0 + static_cast<double>(t) * dt, s);
     reference_state(s, x_trim, x_ref);
     if (!x_ref.allFinite()) return false;
-    solver.set_reference(t, x_ref);
+    solver.set_reference(t, x_ref.template cast<typename Solver::Scalar>());
   }
-  solver.set_input_reference(u_trim);
+  solver.set_input_reference(u_trim.template cast<typename Solver::Scalar>());
   return true;
 }
 

@@ -27,23 +27,23 @@ void select_reference(ExperimentConfig& cfg, const std::string& value) {
   }
 }
 
-std::unique_ptr<PayloadReference> make_reference(const ExperimentConfig& cfg) {
+ReferenceHandle make_reference(const ExperimentConfig& cfg) {
   const std::string& kind = cfg.reference.kind;
-  if (kind == "spiral") return std::make_unique<SpiralReference>(cfg.spiral);
-  if (kind == "hover") return std::make_unique<HoverReference>(trim_position(cfg));
+  if (kind == "spiral") return ReferenceHandle::make(SpiralReference(cfg.spiral));
+  if (kind == "hover") return ReferenceHandle::make(HoverReference(trim_position(cfg)));
   if (kind == "figure8") {
     FigureEightSpec spec;
     spec.peak_speed = cfg.figure8.peak_speed;
     spec.peak_acceleration = cfg.figure8.peak_acceleration;
     spec.heading = cfg.figure8.heading_deg * kDegToRad;
-    auto r = std::make_unique<FigureEightReference>(spec, trim_position(cfg));
-    if (!r->valid()) throw ConfigError("figure8: invalid peak_speed / peak_acceleration / heading_deg");
-    return r;
+    FigureEightReference r(spec, trim_position(cfg));
+    if (!r.valid()) throw ConfigError("figure8: invalid peak_speed / peak_acceleration / heading_deg");
+    return ReferenceHandle::make(std::move(r));
   }
   if (kind == "csv") {
     if (cfg.reference.file.empty()) throw ConfigError("reference.file: required when reference.kind = \"csv\"");
     try {
-      return std::make_unique<SplineReference>(read_reference_csv_file(cfg.reference.file));
+      return ReferenceHandle::make(SplineReference(read_reference_csv_file(cfg.reference.file)));
     } catch (const CsvError& e) {
       throw CsvError(cfg.reference.file + ": " + e.message(), e.line(), e.column());
     }

@@ -1,0 +1,183 @@
+#pragma once
+// The closed-loop program of the embedded test, one source for the Cortex-M7 firmware
+// (firmware_main.cpp, run under QEMU) and the host (test/test_embedded.cpp): the MPC in the
+// scalar S, with static storage (no heap, not even at set-up), flies the first kDuration
+// seconds of the spiral and of the figure-eight against the model itself in S as the plant
+// (RK4 at the 1 ms control period, the MPC's knots semi-implicit Euler), from the trim plus the
+// offsets of kInitialOffset (the state table compiled into the program).
+//
+// Set-up needs no Ipopt and no DARE: the symmetric hover trim is closed form (hover.hpp), the
+// terminal weight is the stage weight Q, and there is no fallback LQR (a failed replan keeps
+// the last plan, then holds the trim: the MPC's documented fallback without an LQR).
+//
+// Firmware horizon: kHorizon knots of kKnotDt (compile-time, SLUNGLOAD_FW_HORIZON and
+// SLUNGLOAD_FW_KNOT_MS override them), chosen by measurement (README, flight-stack section).
+#include <cmath>
+#include <cstddef>
+
+#include "slungload/hover.hpp"
+#include "slungload/model.hpp"
+#include "slungload/mpc.hpp"
+#include "slungload/reference.hpp"
+#include "slungload/reference_paths.hpp"
+#include "slungload/weights.hpp"
+
+#ifndef SLUNGLOAD_FW_HORIZON
+#define SLUNGLOAD_FW_HORIZON 25
+#endif
+#ifndef SLUNGLOAD_FW_KNOT_MS
+#define SLUNGLOAD_FW_KNOT_MS 40
+#endif
+
+namespace slungload::firmware {
+
+constexpr int kHorizon = SLUNGLOAD_FW_HORIZON;
+constexpr double kKnotDt = SLUNGLOAD_FW_KNOT_MS * 1e-3;
+constexpr double kControlDt = 1e-3;
+constexpr double kReplanPeriod = 0.01;
+constexpr double kDuration = 5.0;     ///< [s] of each reference
+constexpr int kSteps = 5000;          ///< kDuration / kControlDt
+constexpr int kRowEvery = 10;         ///< a trajectory row every 10 control steps
+constexpr double kDivergedError = 1.0;  ///< [m]: a larger payload error ends the flight
+
+/// The initial state is the trim plus these offsets (eq. (9) order: positions and rates
+/// interleaved): payload 5 cm off in x, -3 cm in y, 2 cm in z; rope 1 azimuth +0.03 rad;
+/// quadrotor 2 roll +0.02 rad.
+constexpr double kInitialOffset[kNx] = {
+    0.05, 0.0, -0.03, 0.0, 0.02, 0.0,  // xP, yP, zP (and rates)
+    0.03, 0.0, 0.0, 0.0,               // alpha1, beta1
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,      // phi1, theta1, psi1
+    0.0, 0.0, 0.0, 0.0,                // alpha2, beta2
+    0.02, 0.0, 0.0, 0.0, 0.0, 0.0};    // phi2, theta2, psi2
+
+enum class Path { kSpiral = 0, kFigureEight = 1 };
+inline const char* to_string(Path p) { return p == Path::kSpiral ? "spiral" : "figure8"; }
+
+struct FlightResult {
+  double rms_error_m = 0.0;     ///< payload position error over the flight
+  double max_error_m = 0.0;
+  double min_tension_n = 0.0;   ///< smallest rope tension seen (> 0: taut)
+  long steps = 0;               ///< control steps flown
+  long replans = 0;
+  long failed_replans = 0;
+  long fallback_steps = 0;
+  unsigned long long replan_instructions_max = 0;  ///< of the counter given to fly()
+  unsigned long long replan_instructions_total = 0;
+  bool diverged = false;        ///< non-finite state or error > kDivergedError
+};
+
+/// The program in scalar S. Large (the MPC's whole workspace is inside): a firmware makes it
+/// a global, the host allocates it.
+template <typename S, class Clock>
+class Program {
+ public:
+  using Model = BasicSlungLoadDiscrete<S>;
+  using Controller = Mpc<Model, Clock, StaticStorage<kHorizon, false>>;
+  using StateVec = typename Controller::StateVec;
+  using InputVec = typename Controller::InputVec;
+
+  Program()
+      : trim_(symmetric_hover_trim(params_)),
+        plant_(params_, kControlDt, DiscreteMethod::kRk4),
+        mpc_(Model(params_, kKnotDt), options()) {
+    const TrackingWeights w;
+    const MatXX<S> Q = state_weight_matrix(w).template cast<S>();
+    const Eigen::Matrix<S, kNu, kNu> R = input_weight_matrix(w).template cast<S>();
+    ok_ = mpc_.valid() && mpc_.set_weights(Q, R, Q) &&
+          mpc_.set_input_bounds(InputVec::Constant(static_cast<S>(params_.rotor_speed_min)),
+                                InputVec::Constant(static_cast<S>(params_.rotor_speed_max)));
+  }
+
+  bool ok() const { return ok_; }
+  const Controller& controller() const { return mpc_; }
+
+  /// Flies `path` for kDuration. counter(): a monotone count (instructions on the target, 0 on
+  /// the host) read around every control call that replans. sink(step, row, 7) receives
+  /// [t, payload xyz, reference xyz] every kRowEvery steps.
+  template <class Counter, class Sink>
+  FlightResult fly(Path path, Counter counter, Sink& sink) {
+    FlightResult r;
+    const PayloadReference& ref = path == Path::kSpiral
+                                      ? static_cast<const PayloadReference&>(spiral_)
+                                      : static_cast<const PayloadReference&>(figure8_);
+    mpc_.set_reference(ref, trim_.x.template cast<S>(), trim_.u.template cast<S>());
+    StateVec x = trim_.x.template cast<S>();
+    for (int i = 0; i < kNx; ++i) x(i) += static_cast<S>(kInitialOffset[i]);
+    StateVec x_next, xref;
+    InputVec u;
+    VectorX xref_d;
+    double sq = 0.0;
+    r.min_tension_n = 1e300;
+    for (int k = 0; k < kSteps; ++k) {
+      const double t = static_cast<double>(k) * kControlDt;
+      reference_state(ref, trim_.x, t, xref_d);
+      xref = xref_d.template cast<S>();
+      const long before = mpc_.stats().replans;
+      const unsigned long long c0 = counter();
+      mpc_.control(t, x, xref, u);
+      const unsigned long long c1 = counter();
+      if (mpc_.stats().replans != before) {
+        const unsigned long long d = c1 - c0;
+        r.replan_instructions_total += d;
+        if (d > r.replan_instructions_max) r.replan_instructions_max = d;
+      }
+      r.min_tension_n = std::min(r.min_tension_n, min_tension(x, u));
+      plant_.step(x, u, x_next);
+      x = x_next;
+      r.steps = k + 1;
+      double e2 = 0.0;
+      double row[7] = {t + kControlDt, 0, 0, 0, 0, 0, 0};
+      reference_state(ref, trim_.x, t + kControlDt, xref_d);
+      for (int i = 0; i < 3; ++i) {
+        const double p = static_cast<double>(x(x_pos(qi::kXP + i)));
+        const double pr = xref_d(x_pos(qi::kXP + i));
+        e2 += (p - pr) * (p - pr);
+        row[1 + i] = p;
+        row[4 + i] = pr;
+      }
+      sq += e2;
+      const double e = std::sqrt(e2);
+      if (e > r.max_error_m) r.max_error_m = e;
+      if ((k + 1) % kRowEvery == 0) sink(k + 1, row, 7);
+      if (!x.allFinite() || !(e <= kDivergedError)) {
+        r.diverged = true;
+        break;
+      }
+    }
+    r.rms_error_m = std::sqrt(sq / static_cast<double>(r.steps));
+    const MpcStats& st = mpc_.stats();
+    r.replans = st.replans;
+    r.failed_replans = st.failed_replans;
+    r.fallback_steps = st.fallback_steps;
+    return r;
+  }
+
+ private:
+  static MpcOptions options() {
+    MpcOptions o;
+    o.horizon = kHorizon;
+    o.replan_period = kReplanPeriod;
+    o.control_dt = kControlDt;
+    o.iterations = 1;
+    o.deadline = kReplanPeriod;
+    return o;
+  }
+
+  double min_tension(const StateVec& x, const InputVec& u) const {
+    VecQ<S> q, qd, qdd;
+    split_state<StateVec, S>(x, q, qd);
+    Eigen::Matrix<S, 2, 1> T;
+    accelerations_and_tensions<S>(params_, q, qd, u, qdd, T);
+    return static_cast<double>(T.minCoeff());
+  }
+
+  Params params_{};
+  HoverTrim trim_;
+  Model plant_;
+  Controller mpc_;
+  SpiralReference spiral_{SpiralSpec{}};
+  FigureEightReference figure8_{FigureEightSpec{}, Vector3(0.0, 0.0, 1.0)};
+  bool ok_ = false;
+};
+
+}  // namespace slungload::firmware
