@@ -267,9 +267,10 @@ TEST(FirmwareOnCortexM7, TrajectoryMatchesTheHostFloatRun) {
   ASSERT_TRUE(read_output(std::string(firmware_dir()) + "/firmware_output.txt", fw));
   const auto& host = host_float();
   // Tolerance: the target and the host compute in IEEE single with the same operations; they
-  // differ in libm (newlib's sinf/cosf against glibc's, an ulp here and there), so the closed
-  // loops drift apart by round-off amplified by the dynamics: 1e-3 m on the payload position
-  // (measured: see the README's flight-stack section), against a tracking error of cm.
+  // differ in libm (newlib's sinf/cosf against glibc's, an ulp here and there) and in how the
+  // compilers order and contract operations, so the closed loops drift apart by round-off
+  // amplified by the dynamics: measured 3.6e-7 m at most on the payload coordinates (both
+  // references, 5 s each); the tolerance is 1e-5 m, against a tracking error of cm.
   for (int i = 0; i < 2; ++i) {
     SCOPED_TRACE(firmware::to_string(static_cast<firmware::Path>(i)));
     ASSERT_EQ(fw.traj[i].size(), host.rows[i].rows.size());
@@ -283,7 +284,7 @@ TEST(FirmwareOnCortexM7, TrajectoryMatchesTheHostFloatRun) {
     }
     std::printf("%s: max |target - host| payload/reference coordinate = %.3e m\n",
                 firmware::to_string(static_cast<firmware::Path>(i)), worst);
-    EXPECT_LE(worst, 1e-3);
+    EXPECT_LE(worst, 1e-5);
     const std::string name = firmware::to_string(static_cast<firmware::Path>(i));
     EXPECT_EQ(fw.results.at(name + ".diverged"), 0.0);
     EXPECT_EQ(fw.results.at(name + ".fallback_steps"), 0.0);
