@@ -46,11 +46,16 @@
 //  backward pass at the returned trajectory (x*, u*), except kIterationLimit with
 //  refresh_gains = false.
 //
-// Storage: allocated once by the constructor or reserve(N); solve() performs no heap
-// allocation, throws nothing and does no I/O. Per knot: x, x_trial, xref (n each), u, u_trial,
-// uref, k (m each), K (m x n): bytes_per_knot() = 8 (3n + 4m + mn) = 2544 B for n = 26, m = 8;
-// plus, with cache_linearization, cache_bytes_per_knot(): the model's LinearizationCache
-// (2912 B for the semi-implicit Euler slung load) or A and B (8 n (n + m) = 7072 B).
+// Scalar: the model's (Model::StateVec::Scalar, double or float); every vector, matrix and cost
+// is in it; options and statistics are double (ilqr_options_for<S> raises the tolerances that
+// sit below float's resolution).
+// Storage (storage.hpp): DynamicStorage allocates once in the constructor or reserve(N);
+// StaticStorage<K> holds every array inside the object (no heap at all, horizons up to K).
+// solve() performs no heap allocation, throws nothing and does no I/O. Per knot: x, x_trial,
+// xref (n each), u, u_trial, uref, k (m each), K (m x n): bytes_per_knot() =
+// sizeof(S) (3n + 4m + mn) = 2544 B in double (1272 B in float) for n = 26, m = 8; plus, with
+// cache_linearization, cache_bytes_per_knot(): the model's LinearizationCache (2912 B in double
+// for the semi-implicit Euler slung load) or A and B (8 n (n + m) = 7072 B in double).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
