@@ -106,8 +106,12 @@ TEST(StaticStorage, SameResultsAsDynamicStorageBitForBit) {
   EXPECT_EQ(dyn->state(N), sta->state(N));
   EXPECT_EQ(sta->heap_bytes(), 0u);
   EXPECT_GT(dyn->heap_bytes(), 0u);
-  // the static object holds its whole workspace
-  EXPECT_GE(sizeof(*sta), sta->memory_bytes());
+  // the static object holds its whole workspace: N knots of the per-knot arrays and the
+  // linearisation cache (counted from the element sizes, not from the object's own report)
+  const std::size_t per_knot = Ilqr<SlungLoadDiscrete>::bytes_per_knot() +
+                               sizeof(SlungLoadDiscrete::LinearizationCache);
+  EXPECT_GE(sizeof(*sta), static_cast<std::size_t>(N) * per_knot);
+  EXPECT_EQ(sta->cache_bytes_per_knot(), sizeof(SlungLoadDiscrete::LinearizationCache));
 }
 
 TEST(StaticStorage, RefusesHorizonsAboveItsCapacity) {
@@ -130,7 +134,11 @@ TEST(StaticStorage, RefusesHorizonsAboveItsCapacity) {
   mo.horizon = 10;
   auto mpc2 = std::make_unique<SmallMpc>(m, mo);
   EXPECT_TRUE(mpc2->valid());
-  EXPECT_EQ(mpc2->workspace_bytes(), sizeof(SmallMpc));
+  // the MPC object holds the plan (x*: 11 states, u*, K: 10 knots) and the solver's arrays
+  const std::size_t plan = 11 * sizeof(VecX<float>) + 10 * (sizeof(VecU<float>) +
+                                                             sizeof(Eigen::Matrix<float, kNu, kNx>));
+  EXPECT_GE(mpc2->workspace_bytes(), plan + 10 * Ilqr<SlungLoadDiscreteF>::bytes_per_knot());
+  EXPECT_EQ(mpc2->solver().heap_bytes(), 0u);
 }
 
 TEST(FloatIlqr, ReachesTheDoubleSolutionsCost) {
@@ -199,16 +207,57 @@ std::unique_ptr<HostRun<S>> run_host() {
   return run;
 }
 
-const HostRun<float>& host_float() {
+const std::unique_ptr<HostRun<float>>& host_float_run() {
   static const std::unique_ptr<HostRun<float>> r = run_host<float>();
-  return *r;
+  return r;
 }
-const HostRun<double>& host_double() {
+const std::unique_ptr<HostRun<double>>& host_double_run() {
   static const std::unique_ptr<HostRun<double>> r = run_host<double>();
-  return *r;
+  return r;
+}
+bool host_float_ok() { return host_float_run() != nullptr; }
+bool host_double_ok() { return host_double_run() != nullptr; }
+const HostRun<float>& host_float() { return *host_float_run(); }
+const HostRun<double>& host_double() { return *host_double_run(); }
+
+TEST(StaticStorage, KnotArraySwapAndCapacity) {
+  KnotArray<int, 4> a, b;
+  EXPECT_TRUE(a.assign(3, 7));
+  EXPECT_TRUE(b.assign(1, 2));
+  EXPECT_FALSE(a.assign(5, 1));  // beyond the capacity: unchanged
+  EXPECT_EQ(a.size(), 3u);
+  a[1] = 8;
+  a[2] = 9;
+  a.swap(b);
+  ASSERT_EQ(a.size(), 1u);
+  ASSERT_EQ(b.size(), 3u);
+  EXPECT_EQ(a[0], 2);  // b's old contents
+  EXPECT_EQ(b[0], 7);  // a's old contents, the tail included
+  EXPECT_EQ(b[1], 8);
+  EXPECT_EQ(b[2], 9);
+  EXPECT_FALSE(b.resize(5));
+  EXPECT_EQ((KnotArray<int, 4>::heap_bytes()), 0u);
+}
+
+TEST(StaticStorage, IterationLogHoldsItsCapacity) {
+  const Params p;
+  const HoverTrim tr = symmetric_hover_trim(p);
+  const SlungLoadDiscrete m(p, 0.02);
+  IlqrOptions o;
+  o.max_iterations = 10;
+  auto s = std::make_unique<Ilqr<SlungLoadDiscrete, StaticStorage<20, true, 2>>>(m, 20, o);
+  setup(*s, tr, p, 0.02);
+  VectorX x0 = tr.x;
+  x0(x_pos(qi::kXP)) += 0.2;
+  s->solve(x0);
+  EXPECT_GT(s->stats().iterations, 2);      // more iterations ran ...
+  EXPECT_EQ(s->num_iteration_stats(), 2);   // ... than the log holds
+  EXPECT_EQ(s->iteration(1).iteration, 1);
 }
 
 TEST(FirmwareProgram, FloatTracksWithinTheFactorOfDoubleOnTheHost) {
+  ASSERT_TRUE(host_float_ok());
+  ASSERT_TRUE(host_double_ok());
   const auto& f = host_float();
   const auto& d = host_double();
   for (int i = 0; i < 2; ++i) {
@@ -265,6 +314,7 @@ TEST(FirmwareOnCortexM7, TrajectoryMatchesTheHostFloatRun) {
   if (firmware_dir() == nullptr) GTEST_SKIP() << "SLUNGLOAD_FIRMWARE_OUTPUT not set";
   FirmwareOutput fw;
   ASSERT_TRUE(read_output(std::string(firmware_dir()) + "/firmware_output.txt", fw));
+  ASSERT_TRUE(host_float_ok());
   const auto& host = host_float();
   // Tolerance: the target and the host compute in IEEE single with the same operations; they
   // differ in libm (newlib's sinf/cosf against glibc's, an ulp here and there) and in how the

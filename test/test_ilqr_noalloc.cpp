@@ -265,7 +265,7 @@ TEST(NoAlloc, StaticStorageFloatMpcFromSetUpToTheLastStep) {
     EXPECT_EQ(noalloc::new_violations, 0);
     EXPECT_EQ(noalloc::malloc_violations, 0);
   }
-  EXPECT_EQ(prog->controller().workspace_bytes(), sizeof(Program::Controller));
+  EXPECT_EQ(prog->controller().solver().heap_bytes(), 0u);
   for (int i = 0; i < 2; ++i) {
     EXPECT_EQ(r[i].steps, firmware::kSteps);
     EXPECT_GT(r[i].replans, 0);

@@ -22,7 +22,7 @@
 //       bounded:   k_t = argmin 1/2 k^T Huu k + Qu^T k  s.t. u_min - u_t <= k <= u_max - u_t
 //                  (box_qp, warm-started from the previous k_t); K_t = -Huu_ff^-1 Hux_f
 //                  on the free rows, 0 on the clamped rows (Tassa et al. 2014)
-//       unbounded: K_t = -Huu^-1 Hux, k_t = -Huu^-1 Qu (LLT)
+//       unbounded: K_t = -Huu^-1 Hux, k_t = -Huu^-1 Qu (riccati_gains: Gauss-Jordan inverse)
 //       V_t by riccati_value (exact for the clamped policy, with the unregularised Quu)
 //       expected change of the LQ model under du = K dx + alpha k by riccati_expected_change
 //       (riccati.hpp): dJ(alpha) = alpha d1 + alpha^2 d2, exact for clamped and regularised
@@ -478,7 +478,13 @@ class Ilqr {
   /// J of the current trajectory (x*, u* after a solve).
   Scalar cost() const { return cost_; }
   const IlqrSolveStats& stats() const { return stats_; }
-  int num_iteration_stats() const { return num_iter_stats_; }
+  /// Entries of the iteration log: the iterations of the last solve, or with StaticStorage's
+  /// log of L entries the first L of them (stats().iterations counts them all).
+  int num_iteration_stats() const {
+    const int logged = static_cast<int>(iter_stats_.size());
+    return num_iter_stats_ < logged ? num_iter_stats_ : logged;
+  }
+  /// Entry i < num_iteration_stats() of the log.
   const IlqrIterationStats& iteration(int i) const { return iter_stats_[static_cast<std::size_t>(i)]; }
   const StateVec& initial_state() const { return x0_; }
   /// x*_t, t = 0..N.
@@ -552,7 +558,7 @@ class Ilqr {
   }
 
   /// The iteration log: max_iterations + 1 entries (DynamicStorage) or the static capacity
-  /// (later iterations are counted in num_iteration_stats() but not logged).
+  /// (later iterations are counted in stats().iterations but not logged).
   void reserve_stats() {
     std::size_t need = static_cast<std::size_t>(options_.max_iterations) + 1;
     if (need > iter_stats_.capacity() && !decltype(iter_stats_)::kDynamic)

@@ -10,8 +10,8 @@
 // computed here as one product H = [A B]^T P+ [A B]. For any policy du = K dx + k the value
 // function becomes
 //   P = Qxx + K^T Quu K + K^T Qux + Qux^T K,   p = Qx + K^T Quu k + K^T Qu + Qux^T k
-// and the unconstrained minimiser is K = -Quu^-1 Qux, k = -Quu^-1 Qu (Quu factored by LLT;
-// a failed factorisation is reported, never thrown).
+// and the unconstrained minimiser is K = -Quu^-1 Qux, k = -Quu^-1 Qu (Quu inverted by
+// Gauss-Jordan, which is also the PD test; a failure is reported, never thrown).
 #include <Eigen/Core>
 
 #include "slungload/box_qp.hpp"

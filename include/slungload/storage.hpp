@@ -70,8 +70,11 @@ class KnotArray {
   const T* end() const { return data_ + size_; }
   /// Exchanges the contents (element by element: O(size), no allocation).
   void swap(KnotArray& o) {
-    const std::size_t n = size_ > o.size_ ? size_ : o.size_;
-    for (std::size_t i = 0; i < n; ++i) std::swap(data_[i], o.data_[i]);
+    const std::size_t common = size_ < o.size_ ? size_ : o.size_;
+    for (std::size_t i = 0; i < common; ++i) std::swap(data_[i], o.data_[i]);
+    // the longer array's tail moves to the shorter one (never read a slot not written)
+    for (std::size_t i = common; i < o.size_; ++i) data_[i] = o.data_[i];
+    for (std::size_t i = common; i < size_; ++i) o.data_[i] = data_[i];
     std::swap(size_, o.size_);
   }
 

@@ -29,8 +29,8 @@ void select_reference(ExperimentConfig& cfg, const std::string& value) {
 
 ReferenceHandle make_reference(const ExperimentConfig& cfg) {
   const std::string& kind = cfg.reference.kind;
-  if (kind == "spiral") return ReferenceHandle::make(SpiralReference(cfg.spiral));
-  if (kind == "hover") return ReferenceHandle::make(HoverReference(trim_position(cfg)));
+  if (kind == "spiral") return make_reference_handle(SpiralReference(cfg.spiral));
+  if (kind == "hover") return make_reference_handle(HoverReference(trim_position(cfg)));
   if (kind == "figure8") {
     FigureEightSpec spec;
     spec.peak_speed = cfg.figure8.peak_speed;
@@ -38,12 +38,12 @@ ReferenceHandle make_reference(const ExperimentConfig& cfg) {
     spec.heading = cfg.figure8.heading_deg * kDegToRad;
     FigureEightReference r(spec, trim_position(cfg));
     if (!r.valid()) throw ConfigError("figure8: invalid peak_speed / peak_acceleration / heading_deg");
-    return ReferenceHandle::make(std::move(r));
+    return make_reference_handle(std::move(r));
   }
   if (kind == "csv") {
     if (cfg.reference.file.empty()) throw ConfigError("reference.file: required when reference.kind = \"csv\"");
     try {
-      return ReferenceHandle::make(SplineReference(read_reference_csv_file(cfg.reference.file)));
+      return make_reference_handle(SplineReference(read_reference_csv_file(cfg.reference.file)));
     } catch (const CsvError& e) {
       throw CsvError(cfg.reference.file + ": " + e.message(), e.line(), e.column());
     }

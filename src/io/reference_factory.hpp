@@ -16,27 +16,14 @@
 
 namespace slungload::io {
 
-/// Owns a reference of any type and lends it as a PayloadReference (whose destructor is
-/// protected: the core never deletes through the interface). Copies share the reference.
-class ReferenceHandle {
- public:
-  ReferenceHandle() = default;
-  template <class R>
-  static ReferenceHandle make(R reference) {
-    auto owned = std::make_shared<const R>(std::move(reference));
-    ReferenceHandle h;
-    h.ptr_ = owned.get();
-    h.owner_ = std::move(owned);  // shared_ptr<const void> keeps R's deleter
-    return h;
-  }
-  const PayloadReference& operator*() const noexcept { return *ptr_; }
-  const PayloadReference* operator->() const noexcept { return ptr_; }
-  explicit operator bool() const noexcept { return ptr_ != nullptr; }
-
- private:
-  std::shared_ptr<const void> owner_;
-  const PayloadReference* ptr_ = nullptr;
-};
+/// A reference of any type owned as a PayloadReference. PayloadReference's destructor is
+/// protected (the core never deletes through the interface); a shared_ptr made for the
+/// concrete type R keeps R's deleter, so the handle destroys the R it holds.
+using ReferenceHandle = std::shared_ptr<const PayloadReference>;
+template <class R>
+ReferenceHandle make_reference_handle(R reference) {
+  return std::make_shared<const R>(std::move(reference));
+}
 
 /// Applies a --reference value to the configuration (kind, and file for a CSV path).
 void select_reference(ExperimentConfig& cfg, const std::string& value);

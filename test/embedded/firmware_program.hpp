@@ -88,6 +88,9 @@ class Program {
                                 InputVec::Constant(static_cast<S>(params_.rotor_speed_max)));
   }
 
+  Program(const Program&) = delete;  // the MPC points at this object's references
+  Program& operator=(const Program&) = delete;
+
   bool ok() const { return ok_; }
   const Controller& controller() const { return mpc_; }
 
