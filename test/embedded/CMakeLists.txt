@@ -89,7 +89,7 @@ function(slungload_firmware_target name scalar)
     -Wl,--no-warn-rwx-segments)
 
   # libm (sinf/cosf...), libc (memcpy/memset and libm's helpers), libgcc (64-bit division, ...).
-  # Deliberately no libstdc++/libsupc++ (operator new/delete, exceptions) and no syscall stubs:
+  # Deliberately no libstdc++/libsupc++ (operator new/delete, exceptions) and no syscall implementations (no nosys):
   # anything that needs the heap or a syscall fails to link.
   target_link_libraries(${name} PRIVATE -Wl,--start-group m c gcc -Wl,--end-group)
   target_compile_definitions(${name} PRIVATE SLUNGLOAD_FW_SCALAR=${scalar}
