@@ -15,6 +15,7 @@ pkgs=(
   python3-colcon-package-information python3-colcon-test-result python3-colcon-output
   python3-venv
   gcc-arm-none-eabi libstdc++-arm-none-eabi-newlib libnewlib-arm-none-eabi qemu-system-arm
+  clang-14 libfuzzer-14-dev libclang-rt-14-dev   # scripts/sanitize.sh, scripts/fuzz.sh
 )
 missing=()
 for p in "${pkgs[@]}"; do
