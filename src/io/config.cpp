@@ -115,18 +115,16 @@ void require_one_of(const std::string& value, const char* const (&allowed)[N],
   fail(key, "expected " + list + ", got \"" + value + "\"");
 }
 
-}  // namespace
+[[noreturn]] void parse_failure(const std::string& source, const toml::parse_error& e) {
+  std::ostringstream s;
+  s << "config: " << source << ":" << e.source().begin.line << ":" << e.source().begin.column
+    << ": " << e.description();
+  throw ConfigError(s.str());
+}
 
-ExperimentConfig load_config(const std::string& path) {
-  toml::table root;
-  try {
-    root = toml::parse_file(path);
-  } catch (const toml::parse_error& e) {
-    std::ostringstream s;
-    s << "config: " << path << ":" << e.source().begin.line << ":" << e.source().begin.column
-      << ": " << e.description();
-    throw ConfigError(s.str());
-  }
+/// The parsed document over the defaults; a relative reference.file is resolved against
+/// base_dir. Ends with validate().
+ExperimentConfig from_table(const toml::table& root, const std::filesystem::path& base_dir) {
   ExperimentConfig c;
   check_keys(root, "", {"duration", "dt", "params", "weights", "reference", "trajectory",
                         "figure8", "trim", "plant", "ilqr", "mpc"});
@@ -178,7 +176,7 @@ ExperimentConfig load_config(const std::string& path) {
     if (!c.reference.file.empty()) {
       const std::filesystem::path f(c.reference.file);
       if (f.is_relative())
-        c.reference.file = (std::filesystem::path(path).parent_path() / f).lexically_normal().string();
+        c.reference.file = (base_dir / f).lexically_normal().string();
     }
   }
   if (const auto* t = sub(root, "", "figure8")) {
@@ -232,6 +230,29 @@ ExperimentConfig load_config(const std::string& path) {
   }
   validate(c);
   return c;
+}
+
+}  // namespace
+
+ExperimentConfig load_config(const std::string& path) {
+  toml::table root;
+  try {
+    root = toml::parse_file(path);
+  } catch (const toml::parse_error& e) {
+    parse_failure(path, e);
+  }
+  return from_table(root, std::filesystem::path(path).parent_path());
+}
+
+ExperimentConfig parse_config(std::string_view text, const std::string& base_dir,
+                              const std::string& source_name) {
+  toml::table root;
+  try {
+    root = toml::parse(text, source_name);
+  } catch (const toml::parse_error& e) {
+    parse_failure(source_name, e);
+  }
+  return from_table(root, std::filesystem::path(base_dir));
 }
 
 void validate(const ExperimentConfig& c) {

@@ -6,6 +6,7 @@
 #include <array>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 
 #include <nlohmann/json.hpp>
 
@@ -95,6 +96,12 @@ struct ExperimentConfig {
 
 /// Reads a TOML file over the defaults. Throws ConfigError naming the file, line and key.
 ExperimentConfig load_config(const std::string& path);
+
+/// The same from TOML text in memory (the fuzz target and tests): a relative reference.file is
+/// resolved against base_dir (load_config passes the file's directory); parse errors name
+/// source_name instead of a path. Throws ConfigError.
+ExperimentConfig parse_config(std::string_view text, const std::string& base_dir = "",
+                              const std::string& source_name = "<string>");
 
 /// Checks every value; throws ConfigError naming the first bad one. Includes: the weights
 /// (Q diagonal >= 0 and finite, i.e. positive semidefinite; R = rotor I with rotor > 0, i.e.
