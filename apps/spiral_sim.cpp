@@ -11,7 +11,8 @@
 // --out, all or nothing (io::OutputStage). Exit status: 0 ok; 2 invalid option, config value
 // or input file (message naming it, no output); 1 a failure while running (slack rope,
 // singular configuration, integrator error, iLQR not converged: the reason on stderr, no
-// output).
+// output). --no-timing leaves the wall-clock values out of the files (see strip_timing).
+// The command line itself is in spiral_sim_cli.cpp (shared with the fuzz target).
 #include <sys/resource.h>
 
 #include <algorithm>
@@ -25,13 +26,13 @@
 #include <string>
 #include <vector>
 
-#include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
 #include "config.hpp"
 #include "csv.hpp"
 #include "reference_factory.hpp"
 #include "run_output.hpp"
+#include "spiral_sim_cli.hpp"
 #include "slungload/ilqr_warm_start.hpp"
 #include "slungload/sim/cvode_plant.hpp"
 #include "slungload/slungload.hpp"
@@ -78,6 +79,21 @@ struct Flight {
 /// --keep-going: a flight that fails (slack rope, singular configuration, ...) is reported in
 /// its summary with the metrics up to the failure, instead of ending the program.
 bool g_keep_going = false;
+
+/// --no-timing: the summaries leave out every value that depends on the wall clock (or the
+/// process's memory high-water mark), so that two runs with the same options write identical
+/// files. The list is the documented one (README, "Fuzzing and sanitizers").
+bool g_no_timing = false;
+
+void strip_timing(nlohmann::json& j) {
+  if (!g_no_timing) return;
+  for (const char* k : {"wall_time_s", "solve_time_s", "step_time_us_median", "step_time_us_p99",
+                        "step_time_us_max", "replan_time_us_median", "replan_time_us_p99",
+                        "replan_time_us_max", "deadline_misses", "peak_memory_mb"})
+    j.erase(k);
+  if (j.contains("iteration_log"))
+    for (auto& it : j["iteration_log"]) it.erase("time_s");
+}
 
 template <class Controller>
 Flight fly(const std::string& name, const Setup& s, Controller& controller) {
@@ -146,66 +162,9 @@ nlohmann::json summarize(const std::string& controller, const Setup& s, const Fl
 void write_run(io::OutputStage& out, const std::string& file, const Flight& f,
                const nlohmann::json& summary) {
   f.trajectory.write_csv(out.open(file + ".csv"), 10);
-  out.write(file + "_summary.json", summary.dump(2) + "\n");
-}
-
-// ---- command-line values ------------------------------------------------------------------
-int coordinate_index(const std::string& name, bool& rate) {
-  std::string base = name;
-  rate = false;
-  if (base.size() > 4 && base.compare(base.size() - 4, 4, "_dot") == 0) {
-    rate = true;
-    base = base.substr(0, base.size() - 4);
-  }
-  for (int i = 0; i < kNq; ++i)
-    if (base == coordinate_name(i)) return i;
-  return -1;
-}
-
-double parse_number(const std::string& s, const std::string& what) {
-  double v = 0.0;
-  const char* reason = nullptr;
-  if (!io::parse_finite_double(s, v, reason))
-    throw io::ConfigError(what + ": '" + s + "' is not a finite number (" + reason + ")");
-  return v;
-}
-
-/// "--initial-offset zP=-0.1,beta1=0.05,xP_dot=0.2" (SI: m, rad, m/s, rad/s)
-VectorX parse_offset(const std::string& spec) {
-  VectorX dx = VectorX::Zero();
-  if (spec.empty()) return dx;
-  std::stringstream ss(spec);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    const auto eq = item.find('=');
-    if (eq == std::string::npos)
-      throw io::ConfigError("--initial-offset: '" + item + "' is not NAME=VALUE");
-    const std::string key = item.substr(0, eq);
-    bool rate = false;
-    const int i = coordinate_index(key, rate);
-    if (i < 0)
-      throw io::ConfigError("--initial-offset: unknown coordinate '" + key +
-                            "' (use xP, yP, zP, alpha1, beta1, phi1, theta1, psi1, alpha2, "
-                            "beta2, phi2, theta2, psi2, optionally with _dot)");
-    dx(rate ? x_vel(i) : x_pos(i)) = parse_number(item.substr(eq + 1), "--initial-offset " + key);
-  }
-  return dx;
-}
-
-/// "--initial-state v0,...,v25" in the x order of eq. (9).
-VectorX parse_state(const std::string& spec) {
-  VectorX x;
-  std::stringstream ss(spec);
-  std::string item;
-  int n = 0;
-  while (std::getline(ss, item, ',')) {
-    if (n >= kNx) throw io::ConfigError("--initial-state: more than 26 values");
-    x(n) = parse_number(item, "--initial-state value " + std::to_string(n + 1));
-    ++n;
-  }
-  if (n != kNx)
-    throw io::ConfigError("--initial-state: expected 26 values, got " + std::to_string(n));
-  return x;
+  nlohmann::json j = summary;
+  strip_timing(j);
+  out.write(file + "_summary.json", j.dump(2) + "\n");
 }
 
 trim::TrimResult solve_trim_for(const io::ExperimentConfig& c) {
@@ -488,9 +447,9 @@ Setup make_setup(const std::string& config_path, double duration, double dt,
   if (!reference.empty()) io::select_reference(s.cfg, reference);
   io::validate(s.cfg);
   s.steps = static_cast<int>(std::lround(s.cfg.duration / s.cfg.dt));
-  const VectorX offset = parse_offset(offset_spec);
+  const VectorX offset = apps::parse_offset(offset_spec);
   VectorX x_given;
-  if (!state_spec.empty()) x_given = parse_state(state_spec);
+  if (!state_spec.empty()) x_given = apps::parse_state(state_spec);
   s.trim = solve_trim_for(s.cfg);
   s.reference = io::make_reference(s.cfg);
   io::check_reference_start(*s.reference, s.cfg);
@@ -505,44 +464,17 @@ Setup make_setup(const std::string& config_path, double duration, double dt,
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"spiral_sim: two quadrotors carrying a slung load track a payload reference "
-               "(the paper's spiral by default) with the LQR, the iLQR, both, or open loop, on "
-               "the CVODE plant"};
-  std::string controller = "both", out_dir = "results", config_path, offset_spec, state_spec;
-  std::string reference;
-  double duration = -1.0, dt = -1.0;
-  app.add_option("--controller", controller,
-                 "lqr, ilqr, mpc, both (lqr and ilqr), all (lqr, ilqr and mpc) or open-loop")
-      ->check(CLI::IsMember({"lqr", "ilqr", "mpc", "both", "all", "open-loop"}))
-      ->capture_default_str();
-  app.add_option("--reference", reference,
-                 "spiral, hover, figure8 or a CSV file of t,x,y,z rows (overrides the config's "
-                 "reference.kind; default: spiral)");
-  app.add_option("--out", out_dir, "output directory (created if missing)")->capture_default_str();
-  app.add_option("--config", config_path, "TOML configuration (see configs/spiral.toml)")
-      ->check(CLI::ExistingFile);
-  app.add_option("--duration", duration, "simulated time [s] (overrides the config)")
-      ->check(CLI::PositiveNumber);
-  app.add_option("--dt", dt, "control period [s] (overrides the config)")
-      ->check(CLI::Range(1e-6, 0.1));
-  app.add_flag("--keep-going", g_keep_going,
-               "report a flight that fails (slack rope, singularity) in its summary, with the "
-               "metrics up to the failure, and go on with the other controllers (exit 0)");
-  app.add_option("--initial-offset", offset_spec,
-                 "offset added to the trim initial state, e.g. zP=-0.1,beta1=0.05 (SI units)");
-  app.add_option("--initial-state", state_spec,
-                 "full initial state: 26 comma-separated values in the x order of eq. (9)")
-      ->excludes("--initial-offset");
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    const int rc = app.exit(e);
-    return rc == 0 ? 0 : 2;
-  }
+  apps::SpiralSimOptions o;
+  if (const int rc = apps::parse_spiral_sim_cli(argc, argv, o, std::cout, std::cerr); rc >= 0)
+    return rc;
+  g_keep_going = o.keep_going;
+  g_no_timing = o.no_timing;
+  const std::string& controller = o.controller;
+  const std::string& out_dir = o.out_dir;
 
   Setup s;
   try {
-    s = make_setup(config_path, duration, dt, reference, offset_spec, state_spec);
+    s = make_setup(o.config_path, o.duration, o.dt, o.reference, o.offset_spec, o.state_spec);
   } catch (const io::ConfigError& e) {
     std::cerr << "spiral_sim: " << e.what() << "\n";
     return 2;
@@ -579,7 +511,11 @@ int main(int argc, char** argv) {
     if (controller == "mpc" || all) sums.push_back(run_mpc(s, out));
     if (controller == "both" || all) {
       nlohmann::json c;
-      for (const auto& j : sums) c[j["controller"].get<std::string>()] = j;
+      for (const auto& j : sums) {
+        nlohmann::json k = j;
+        strip_timing(k);
+        c[j["controller"].get<std::string>()] = k;
+      }
       out.write("comparison.json", c.dump(2) + "\n");
     }
     out.commit();
