@@ -8,6 +8,12 @@ option(SLUNGLOAD_BUILD_APPS "Build spiral_sim and model_eval (need CLI11, nlohma
 option(SLUNGLOAD_BUILD_BENCH "Build the Google Benchmark suite" OFF)
 option(SLUNGLOAD_WERROR "Treat warnings as errors in the project's own targets" OFF)
 option(SLUNGLOAD_NATIVE "Compile the project's own targets with -march=native (benchmarks)" OFF)
+# libFuzzer binaries of test/fuzz (clang only; scripts/fuzz.sh builds them in the sanitizer
+# build). Without it the fuzz targets still build as corpus-replay tests.
+option(SLUNGLOAD_FUZZ "Build the libFuzzer targets of test/fuzz (clang only)" OFF)
+if(SLUNGLOAD_FUZZ AND NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  message(FATAL_ERROR "SLUNGLOAD_FUZZ=ON needs clang (e.g. CXX=clang++-14), not ${CMAKE_CXX_COMPILER_ID}")
+endif()
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
