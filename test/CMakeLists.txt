@@ -36,6 +36,7 @@ endif()
 if(SLUNGLOAD_BUILD_APPS)
   include(${CMAKE_CURRENT_SOURCE_DIR}/apps.cmake)
   include(${CMAKE_CURRENT_SOURCE_DIR}/fuzz/fuzz.cmake)  # fuzz targets and corpus replay
+  include(${CMAKE_CURRENT_SOURCE_DIR}/determinism.cmake)  # spiral_sim --no-timing, twice
 endif()
 include(${CMAKE_CURRENT_SOURCE_DIR}/consumer.cmake)
 include(${CMAKE_CURRENT_SOURCE_DIR}/embedded.cmake)
