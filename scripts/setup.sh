@@ -16,6 +16,7 @@ pkgs=(
   python3-venv
   gcc-arm-none-eabi libstdc++-arm-none-eabi-newlib libnewlib-arm-none-eabi qemu-system-arm
   clang-14 libfuzzer-14-dev libclang-rt-14-dev   # scripts/sanitize.sh, scripts/fuzz.sh
+  libomp-14-dev   # OpenMP for clang: SUNDIALS's CMake package requires OpenMP_CXX
 )
 missing=()
 for p in "${pkgs[@]}"; do
