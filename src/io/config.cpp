@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdint>
 #include <filesystem>
+#include <fstream>
 #include <initializer_list>
 #include <limits>
 #include <sstream>
@@ -234,25 +235,156 @@ ExperimentConfig from_table(const toml::table& root, const std::filesystem::path
 
 }  // namespace
 
-ExperimentConfig load_config(const std::string& path) {
-  toml::table root;
+namespace {
+
+/// toml++ 3.3.0 (Debian 12) reaches TOML_UNREACHABLE (undefined behaviour; found by
+/// test/fuzz/fuzz_config under UBSan) in impl::is_non_ascii_horizontal_whitespace() for the
+/// code points U+00A1..U+0499 and U+2F6E..U+3367 except U+3000: its lookup table has no
+/// branch for them. The parser asks that question wherever whitespace may follow (between
+/// tokens, after a value or key, after a backslash in a multi-line basic string). Such a
+/// character is therefore refused before parsing unless it is inside a comment or a string,
+/// where the parser never asks (in a multi-line basic string: not right after a backslash,
+/// nor in the whitespace a line-ending backslash trims).
+bool unsafe_for_toml33(char32_t c) {
+  return (c >= 0xA1 && c <= 0x499) || (c >= 0x2F6E && c <= 0x3367 && c != 0x3000);
+}
+
+void check_toml_characters(std::string_view text, const std::string& source) {
+  enum class St { kNormal, kComment, kBasic, kLiteral, kMlBasic, kMlLiteral };
+  St st = St::kNormal;
+  bool escaped = false;   // basic strings: the previous character was an unescaped backslash
+  bool trimming = false;  // multi-line basic: inside the whitespace after a line-ending '\'
+  std::size_t line = 1, column = 0;
+  const auto run_of = [&](std::size_t i, char q) {
+    std::size_t n = 0;
+    while (i + n < text.size() && text[i + n] == q) ++n;
+    return n;
+  };
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    const unsigned char b = static_cast<unsigned char>(text[i]);
+    ++column;
+    if (b >= 0x80) {  // a UTF-8 sequence (invalid ones are left to the parser)
+      char32_t c = 0;
+      std::size_t len = 0;
+      if ((b & 0xE0) == 0xC0) { c = b & 0x1Fu; len = 2; }
+      else if ((b & 0xF0) == 0xE0) { c = b & 0x0Fu; len = 3; }
+      else if ((b & 0xF8) == 0xF0) { c = b & 0x07u; len = 4; }
+      else continue;
+      if (i + len > text.size()) continue;
+      bool ok = true;
+      for (std::size_t k = 1; k < len; ++k) {
+        const unsigned char cb = static_cast<unsigned char>(text[i + k]);
+        ok = ok && (cb & 0xC0) == 0x80;
+        c = (c << 6) | (cb & 0x3Fu);
+      }
+      if (!ok) continue;
+      const bool inside = st == St::kComment || st == St::kBasic || st == St::kLiteral ||
+                          st == St::kMlLiteral || (st == St::kMlBasic && !escaped && !trimming);
+      if (unsafe_for_toml33(c) && !inside) {
+        std::ostringstream m;
+        m << "config: " << source << ":" << line << ":" << column << ": the character U+"
+          << std::hex << std::uppercase << static_cast<unsigned long>(c)
+          << " is accepted only inside a comment or a string here (toml++ 3.3.0 cannot "
+             "classify it)";
+        throw ConfigError(m.str());
+      }
+      escaped = false;
+      trimming = false;
+      i += len - 1;
+      continue;
+    }
+    const char ch = static_cast<char>(b);
+    if (ch == '\n') {
+      ++line;
+      column = 0;
+    }
+    switch (st) {
+      case St::kNormal:
+        if (ch == '#') {
+          st = St::kComment;
+        } else if (ch == '"' || ch == '\'') {
+          const bool ml = run_of(i, ch) >= 3;
+          st = ch == '"' ? (ml ? St::kMlBasic : St::kBasic) : (ml ? St::kMlLiteral : St::kLiteral);
+          if (ml) { i += 2; column += 2; }
+          escaped = trimming = false;
+        }
+        break;
+      case St::kComment:
+        if (ch == '\n') st = St::kNormal;
+        break;
+      case St::kBasic:
+      case St::kMlBasic: {
+        const bool ml = st == St::kMlBasic;
+        if (escaped) {
+          escaped = false;
+          if (ml && (ch == ' ' || ch == '\t' || ch == '\r' || ch == '\n')) trimming = true;
+        } else if (trimming && (ch == ' ' || ch == '\t' || ch == '\r' || ch == '\n')) {
+        } else if (ch == '\\') {
+          trimming = false;
+          escaped = true;
+        } else {
+          trimming = false;
+          if (ch == '"') {
+            if (!ml) {
+              st = St::kNormal;
+            } else if (const std::size_t n = run_of(i, '"'); n >= 3) {
+              st = St::kNormal;  // """ closes; up to two more quotes belong to the string
+              i += n - 1;
+              column += n - 1;
+            }
+          } else if (ch == '\n' && !ml) {
+            st = St::kNormal;  // an unterminated string: the parser stops here
+          }
+        }
+        break;
+      }
+      case St::kLiteral:
+        if (ch == '\'' || ch == '\n') st = St::kNormal;
+        break;
+      case St::kMlLiteral:
+        if (ch == '\'') {
+          if (const std::size_t n = run_of(i, '\''); n >= 3) {
+            st = St::kNormal;
+            i += n - 1;
+            column += n - 1;
+          }
+        }
+        break;
+    }
+  }
+}
+
+toml::table parse_text(std::string_view text, const std::string& source) {
+  check_toml_characters(text, source);
   try {
-    root = toml::parse_file(path);
+    return toml::parse(text, source);
   } catch (const toml::parse_error& e) {
-    parse_failure(path, e);
+    parse_failure(source, e);
+  }
+}
+
+}  // namespace
+
+ExperimentConfig load_config(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  toml::table root;
+  if (!in) {  // toml++'s own message for a file it cannot open, as before
+    try {
+      root = toml::parse_file(path);
+    } catch (const toml::parse_error& e) {
+      parse_failure(path, e);
+    }
+  } else {
+    std::ostringstream text;
+    text << in.rdbuf();
+    root = parse_text(text.str(), path);
   }
   return from_table(root, std::filesystem::path(path).parent_path());
 }
 
 ExperimentConfig parse_config(std::string_view text, const std::string& base_dir,
                               const std::string& source_name) {
-  toml::table root;
-  try {
-    root = toml::parse(text, source_name);
-  } catch (const toml::parse_error& e) {
-    parse_failure(source_name, e);
-  }
-  return from_table(root, std::filesystem::path(base_dir));
+  return from_table(parse_text(text, source_name), std::filesystem::path(base_dir));
 }
 
 void validate(const ExperimentConfig& c) {

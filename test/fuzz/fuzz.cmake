@@ -41,3 +41,9 @@ if(SLUNGLOAD_FUZZ)
   target_include_directories(fuzz_config PRIVATE ${_toml_inc})
   target_compile_definitions(fuzz_config PRIVATE TOML_HEADER_ONLY=1)
 endif()
+
+# The fuzzers' findings as unit tests (test_fuzz_regressions.cpp).
+slungload_add_gtest(test_fuzz_regressions SOURCES ${_fz}/test_fuzz_regressions.cpp
+  LIBS slungload_io)
+target_include_directories(test_fuzz_regressions PRIVATE ${_io})
+target_compile_definitions(test_fuzz_regressions PRIVATE SLUNGLOAD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
