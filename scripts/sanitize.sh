@@ -1,0 +1,60 @@
+#!/usr/bin/env bash
+# AddressSanitizer + UndefinedBehaviorSanitizer build of the whole project (core, sim, trim, io,
+# apps, every test; not the benchmarks) with clang 14, and the whole ctest suite run in it.
+#   bash scripts/sanitize.sh                 configure, build, run ctest
+#   bash scripts/sanitize.sh --build-only [TARGET...]   configure and build (everything, or
+#                                            the targets named: scripts/fuzz.sh uses this)
+# Build dir build/asan (BUILD_DIR=...), jobs JOBS (default: nproc).
+#
+# Flags: -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer,
+# at -O1 with line tables (-gline-tables-only) and -DNDEBUG (the Release code paths, at a
+# cheaper optimisation level: the build is about 2x faster than -O3 and the stack traces are
+# exact). The same build has SLUNGLOAD_FUZZ=ON: the libFuzzer targets of test/fuzz are built
+# here too (one clang build for both; scripts/fuzz.sh runs them). Exported CC/CXX/CXXFLAGS/
+# LDFLAGS reach the consumer_package test, which configures a downstream project against the
+# installed (sanitized) libraries and so must link the sanitizer runtimes as well.
+#
+# Excluded from the run, and only these (ctest -E below):
+#   embedded_firmware, embedded_target_vs_host: the first cross-compiles the Cortex-M7
+#   program with arm-none-eabi-gcc and runs it under QEMU (scripts/embedded.sh), the second
+#   compares that target output with the host; neither runs host code built here, so the
+#   sanitizers would check nothing, and they cost ~7 min. They run in scripts/test.sh.
+#   (test_embedded's host tests do run here.)
+#
+# Leak reports inside the prebuilt system libraries (Ipopt/MUMPS, SUNDIALS) would be
+# suppressed with entries in scripts/lsan.supp, one comment per entry; none of our code is
+# ever suppressed. Any sanitizer report fails the test that produced it.
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+build="${BUILD_DIR:-$here/build/asan}"
+jobs="${JOBS:-$(nproc)}"
+build_only=0
+targets=()
+if [ "${1:-}" = "--build-only" ]; then
+  build_only=1
+  shift
+  for t in "$@"; do targets+=(--target "$t"); done
+fi
+bash "$here/scripts/setup.sh"
+
+san="-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer"
+export CC=clang-14 CXX=clang++-14
+export CXXFLAGS="$san" CFLAGS="$san" LDFLAGS="-fsanitize=address,undefined"
+export ASAN_OPTIONS="detect_leaks=1:halt_on_error=1:strict_string_checks=1:detect_stack_use_after_return=1:check_initialization_order=1"
+export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
+export LSAN_OPTIONS="suppressions=$here/scripts/lsan.supp:print_suppressions=0"
+
+t0=$(date +%s)
+cmake -S "$here" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release \
+  -DCMAKE_CXX_FLAGS="$san" -DCMAKE_CXX_FLAGS_RELEASE="-O1 -gline-tables-only -DNDEBUG" \
+  -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" \
+  -DSLUNGLOAD_WITH_SUNDIALS=ON -DSLUNGLOAD_WITH_IPOPT=ON -DSLUNGLOAD_BUILD_APPS=ON \
+  -DSLUNGLOAD_BUILD_TESTS=ON -DSLUNGLOAD_BUILD_BENCH=OFF -DSLUNGLOAD_FUZZ=ON > /dev/null
+cmake --build "$build" -j "$jobs" ${targets[@]+"${targets[@]}"}
+t1=$(date +%s)
+echo "sanitize: build $((t1 - t0)) s" >&2
+[ "$build_only" -eq 1 ] && exit 0
+ctest --test-dir "$build" --output-on-failure -j "$jobs" \
+  -E '^(embedded_firmware|embedded_target_vs_host)$'
+t2=$(date +%s)
+echo "sanitize: ctest $((t2 - t1)) s (build $((t1 - t0)) s)" >&2
