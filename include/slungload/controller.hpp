@@ -18,7 +18,52 @@
 //
 // so a stabilising K has the sign of -dV/dx (the DARE's textbook "u = -K_dare x" is
 // K = -K_dare here; dare.hpp keeps the textbook sign in its own result).
+//
+// Faults (docs/faults.md has the same table with the tests that cover each row). Every
+// controller first passes x_measured through its MeasurementCheck (below; one rule for all
+// three, configurable with set_measurement_check):
+//
+//   fault                        Lqr               PlanController       Mpc
+//   ---------------------------  ----------------  -------------------  ----------------------------
+//   x_measured non-finite,       kFallback,        kFallback,           kFallback, no replan;
+//   out of its box, or within    u = sat(u_trim)   u = sat(u*_i) (the   u = sat(u*_i) of the plan in
+//   the singular margin of a                       plan's open loop)    force while it covers t,
+//   listed angle (beta_k,                                               else sat(u_trim)
+//   theta_k: +-90 deg)
+//   x_ref non-finite             kFallback,        (x_ref unused)       (x_ref unused: the MPC
+//                                u = sat(u_trim)                        samples its own reference)
+//   the law's u non-finite       kFallback,        kFallback,           kFallback, u = sat(u*_i)
+//   (overflow of a huge error)   u = sat(u_trim)   u = sat(u*_i)
+//   replan failed (solver        -                 -                    kFallback: the last accepted
+//   status not accepted, cost                                           plan while it covers t, then
+//   non-finite or > max_cost;                                           the fallback LQR (or
+//   kIterationLimit counts as                                           sat(u_trim)); the next
+//   failed only when                                                    accepted replan (every
+//   accept_iteration_limit                                              replan_period) recovers
+//   is false)
+//   plan exhausted / t before    -                 kFallback, the law   kFallback, the fallback LQR
+//   the plan                                       of the last / first  (or sat(u_trim))
+//                                                  knot
+//   not designed / not armed /   kFailed,          kFailed, u = u_safe  kFailed, u = sat(u_trim)
+//   not valid                    u = sat(u_trim)
+//   rope slack (T_k <= 0)        not a controller status: the plant reports it (CvodePlant:
+//                                kRopeSlack with the time and the rope) and run_closed_loop
+//                                stops with kPlantFailed; every StepRecord carries the model's
+//                                tensions T(x_k, u_k) (see docs/faults.md for why)
+//
+// Recovery: the controllers keep no fault state except the MPC's plan. Lqr and PlanController
+// return to the nominal law at the first good measurement; the MPC flies its plan's law at
+// the first good measurement (kOk / kLimited if the plan in force is fresh) and replans at the
+// next replan instant (a rejected measurement never replans, so the replan clock keeps
+// running and the first good measurement past it replans at once).
 #include <cmath>
+#include <limits>
+
+#include <Eigen/Core>
+
+#include "slungload/constants.hpp"
+#include "slungload/model.hpp"  // kDefaultSingularMarginRad (the plant's and check_state's)
+#include "slungload/state.hpp"
 
 namespace slungload {
 
@@ -62,5 +107,144 @@ inline bool clamp_to_bounds(DU& u, const DL& lo, const DH& hi) noexcept {
   }
   return limited;
 }
+
+// ---- the measurement check (one rule for every controller) ---------------------------------
+
+enum class MeasurementStatus {
+  kOk = 0,
+  kNonFinite,   ///< an entry is NaN or infinite
+  kOutOfRange,  ///< an entry is outside the check's box [lower_i, upper_i]
+  kSingular,    ///< a listed angle is within singular_margin_rad of +-90 deg
+};
+
+inline const char* to_string(MeasurementStatus s) {
+  switch (s) {
+    case MeasurementStatus::kOk: return "ok";
+    case MeasurementStatus::kNonFinite: return "non-finite measurement";
+    case MeasurementStatus::kOutOfRange: return "measurement out of range";
+    case MeasurementStatus::kSingular: return "measurement near a coordinate singularity";
+  }
+  return "unknown";
+}
+
+/// What MeasurementCheck::check found: the status and the offending entry (index in x; -1
+/// when ok).
+struct MeasurementVerdict {
+  MeasurementStatus status = MeasurementStatus::kOk;
+  int index = -1;
+  constexpr bool ok() const noexcept { return status == MeasurementStatus::kOk; }
+};
+
+/// The validity envelope of a measured state x (N entries), checked by every controller
+/// before its law uses x. In this order, the first failing rule names the entry:
+///   1. kNonFinite   x_i is NaN or +-inf                             (any i)
+///   2. kOutOfRange  x_i < lower_i or x_i > upper_i                  (any i)
+///   3. kSingular    |cos x_j| < sin(singular_margin_rad)            (j in singular_angle[])
+///                   i.e. the angle x_j is within the margin of +-90 deg (mod 180 deg): the
+///                   rule of model.hpp check_state, where the model divides by cos beta_k
+///                   (rope blocks of M) and cos theta_k (the Euler-rate matrix W^-1).
+/// A default-constructed check has an infinite box and no angles: it rejects only non-finite
+/// entries. slung_load_measurement_check() is the slung-load envelope.
+template <int N, typename S = double>
+struct MeasurementCheck {
+  using StateVec = Eigen::Matrix<S, N, 1>;
+  static constexpr int kMaxSingularAngles = 4;
+
+  StateVec lower;  ///< entry-wise lower bound (-inf: none)
+  StateVec upper;  ///< entry-wise upper bound (+inf: none)
+  int singular_angle[kMaxSingularAngles] = {-1, -1, -1, -1};  ///< indices in x
+  int num_singular_angles = 0;
+  double singular_margin_rad = 0.0;  ///< in [0, pi/2); 0 disables rule 3
+
+  MeasurementCheck() noexcept {
+    lower.setConstant(-std::numeric_limits<S>::infinity());
+    upper.setConstant(std::numeric_limits<S>::infinity());
+  }
+
+  /// True when the check itself is well formed: no NaN bound, lower <= upper, angle indices
+  /// in [0, N), 0 <= num_singular_angles <= kMaxSingularAngles, margin in [0, pi/2).
+  bool valid() const noexcept {
+    for (int i = 0; i < N; ++i)
+      if (std::isnan(lower(i)) || std::isnan(upper(i)) || lower(i) > upper(i)) return false;
+    if (num_singular_angles < 0 || num_singular_angles > kMaxSingularAngles) return false;
+    for (int j = 0; j < num_singular_angles; ++j)
+      if (singular_angle[j] < 0 || singular_angle[j] >= N) return false;
+    return std::isfinite(singular_margin_rad) && singular_margin_rad >= 0.0 &&
+           singular_margin_rad < 0.5 * kPi;
+  }
+
+  template <typename Derived>
+  MeasurementVerdict check(const Eigen::MatrixBase<Derived>& x) const noexcept {
+    using std::abs;
+    using std::cos;
+    using std::sin;
+    for (int i = 0; i < N; ++i)
+      if (!std::isfinite(x(i))) return MeasurementVerdict{MeasurementStatus::kNonFinite, i};
+    for (int i = 0; i < N; ++i)
+      if (x(i) < lower(i) || x(i) > upper(i))
+        return MeasurementVerdict{MeasurementStatus::kOutOfRange, i};
+    if (singular_margin_rad > 0.0) {
+      const S lim = sin(static_cast<S>(singular_margin_rad));  // in S: sinf for float
+      for (int j = 0; j < num_singular_angles; ++j) {
+        const int i = singular_angle[j];
+        if (abs(cos(static_cast<S>(x(i)))) < lim)
+          return MeasurementVerdict{MeasurementStatus::kSingular, i};
+      }
+    }
+    return MeasurementVerdict{};
+  }
+};
+
+/// The limits of slung_load_measurement_check(). The margin is the plant's (CvodePlant's
+/// singular_margin_rad default) and check_state's; the magnitudes are far past anything the
+/// vehicles can do (a measurement beyond them is a sensor or estimator fault, not a state):
+struct SlungLoadMeasurementLimits {
+  double singular_margin_rad = kDefaultSingularMarginRad;  ///< beta_k, theta_k vs +-90 deg
+  double max_position_m = 1e4;         ///< |xP|, |yP|, |zP|
+  double max_velocity_m_s = 100.0;     ///< |payload velocity| per axis
+  double max_angle_rad = 1e3;          ///< |alpha_k|, |beta_k|, |phi_k|, |theta_k|, |psi_k|
+                                       ///< (unwrapped angles: ~160 turns)
+  double max_angular_rate_rad_s = 100.0;  ///< rope-angle and Euler-angle rates (gyros
+                                          ///< saturate near 35 rad/s)
+};
+
+/// The slung-load envelope (state.hpp layout): the box of `lim` on every entry and the
+/// singularity rule on beta_1, theta_1, beta_2, theta_2.
+template <typename S = double>
+inline MeasurementCheck<kNx, S> slung_load_measurement_check(
+    const SlungLoadMeasurementLimits& lim = SlungLoadMeasurementLimits{}) noexcept {
+  MeasurementCheck<kNx, S> c;
+  for (int i = 0; i < kNq; ++i) {
+    const bool payload = i <= qi::kZP;
+    const double pos = payload ? lim.max_position_m : lim.max_angle_rad;
+    const double vel = payload ? lim.max_velocity_m_s : lim.max_angular_rate_rad_s;
+    c.lower(x_pos(i)) = static_cast<S>(-pos);
+    c.upper(x_pos(i)) = static_cast<S>(pos);
+    c.lower(x_vel(i)) = static_cast<S>(-vel);
+    c.upper(x_vel(i)) = static_cast<S>(vel);
+  }
+  c.singular_angle[0] = x_pos(qi::beta(0));
+  c.singular_angle[1] = x_pos(qi::eta(0) + 1);
+  c.singular_angle[2] = x_pos(qi::beta(1));
+  c.singular_angle[3] = x_pos(qi::eta(1) + 1);
+  c.num_singular_angles = 4;
+  c.singular_margin_rad = lim.singular_margin_rad;
+  return c;
+}
+
+template <typename S>
+class BasicSlungLoadDiscrete;  // discrete.hpp
+
+/// The check a controller starts with for its model: slung_load_measurement_check() for the
+/// slung-load model (BasicSlungLoadDiscrete<T>), only finiteness for any other model (the
+/// core does not know another model's coordinates). Model = void: no model known.
+template <class Model, int N, typename S>
+struct DefaultMeasurementCheck {
+  static MeasurementCheck<N, S> make() noexcept { return MeasurementCheck<N, S>{}; }
+};
+template <typename T, typename S>
+struct DefaultMeasurementCheck<BasicSlungLoadDiscrete<T>, kNx, S> {
+  static MeasurementCheck<kNx, S> make() noexcept { return slung_load_measurement_check<S>(); }
+};
 
 }  // namespace slungload

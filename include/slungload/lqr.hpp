@@ -6,6 +6,11 @@
 //             P, K from the DARE with weights Q (N x N, PSD), R (M x M, PD)   (dare.hpp)
 //   control:  u = sat(u_trim + K (x - x_ref)),  sat = clamp to [u_min, u_max] per input,
 //             K = -K_dare (the sign convention of controller.hpp: u = u_ref + K (x - x_ref))
+//   faults:   x outside the measurement check (controller.hpp: non-finite, out of the box,
+//             near a singular angle), a non-finite x_ref or a non-finite law: kFallback with
+//             u = sat(u_trim) (hold the trim); the next good measurement is flown normally.
+//             design(model, ...) installs DefaultMeasurementCheck<Model> (the slung-load
+//             envelope for the slung-load model) unless set_measurement_check was called.
 //
 // The stage cost is 1/2 e^T Q e + 1/2 du^T R du with e = x - x_ref, du = u - u_trim, as in
 // weights.hpp. control() is noexcept and allocation-free; design() needs a DareSolver, whose
@@ -44,10 +49,12 @@ class Lqr {
   }
 
   /// Designs K from the model's discrete linearisation at the trim. On failure the previous
-  /// design (if any) stays in force and the status says why.
+  /// design (if any) stays in force and the status says why. Unless set_measurement_check()
+  /// was called, the measurement check becomes the model's default (controller.hpp).
   template <class Model>
   DareStatus design(const Model& model, const StateVec& x_trim, const InputVec& u_trim,
                     const StateMat& Q, const InputWeight& R, Solver& solver) noexcept {
+    if (!check_given_) check_ = DefaultMeasurementCheck<Model, N, S>::make();
     model.linearize(x_trim, u_trim, x_next_, A_, B_);
     trim_defect_ = (x_next_ - x_trim).template lpNorm<Eigen::Infinity>();
     return design_from_linearization(A_, B_, x_trim, u_trim, Q, R, solver);
@@ -83,9 +90,26 @@ class Lqr {
     return true;
   }
 
+  /// The envelope control() accepts x in (controller.hpp); false (unchanged) unless
+  /// check.valid(). Kept by later design() calls.
+  bool set_measurement_check(const MeasurementCheck<N, S>& check) noexcept {
+    if (!check.valid()) return false;
+    check_ = check;
+    check_given_ = true;
+    return true;
+  }
+  const MeasurementCheck<N, S>& measurement_check() const noexcept { return check_; }
+  /// Why control() would reject x (ok() when it would not): for the caller's report.
+  template <typename Derived>
+  MeasurementVerdict check_measurement(const Eigen::MatrixBase<Derived>& x) const noexcept {
+    return check_.check(x);
+  }
+
   /// The controller interface (controller.hpp): u = clamp(u_trim + K (x - x_ref)).
   ///   kOk / kLimited: the gain law (kLimited: an input was clamped);
-  ///   kFallback: x or x_ref has a non-finite entry, u = clamp(u_trim) (hold the trim);
+  ///   kFallback: x fails the measurement check (non-finite, out of range, near a singular
+  ///              angle: check_measurement(x) says which), x_ref has a non-finite entry, or
+  ///              the law overflowed: u = clamp(u_trim) (hold the trim);
   ///   kFailed: no successful design yet, u = clamp(u_trim) (zero before any trim is known).
   /// t is unused (the law is time-invariant).
   ControlStatus control(double /*t*/, const StateVec& x, const StateVec& x_ref,
@@ -98,7 +122,9 @@ class Lqr {
       clamp_to_bounds(u, u_min_, u_max_);
       return ControlStatus::kFailed;
     }
-    if (!x.allFinite() || !x_ref.allFinite()) {
+    // A measurement the check rejects is not used at all: the linear law about the trim says
+    // nothing true there (and a NaN would propagate into u).
+    if (!check_.check(x).ok() || !x_ref.allFinite()) {
       u = u_trim_;
       clamp_to_bounds(u, u_min_, u_max_);
       return ControlStatus::kFallback;
@@ -138,6 +164,8 @@ class Lqr {
   S trim_defect_ = S(0);
   DareStatus status_ = DareStatus::kNoConvergence;
   bool designed_ = false;
+  MeasurementCheck<N, S> check_;  ///< finite-only until design() or set_measurement_check()
+  bool check_given_ = false;
 };
 
 // ---- the slung load -----------------------------------------------------------------------

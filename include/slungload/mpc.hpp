@@ -13,17 +13,29 @@
 //   3. `iterations` iLQR iterations from x (ilqr.hpp solve with max_iterations = iterations,
 //      refresh_gains = false: one backward pass per iteration, the gains of the last backward
 //      pass, as a real-time iteration does)
-//   4. accepted when the solve ends converged or at its iteration limit with a finite cost
-//      below max_cost; the plan becomes (x*, u*, K) with t_p = t
+//   4. accepted when the solve ends converged, or at its iteration limit (the real-time
+//      iteration's normal end; refused when accept_iteration_limit is false), with a finite
+//      cost below max_cost; the plan becomes (x*, u*, K) with t_p = t
 // Between replans (and right after one) the command is the plan's time-varying feedback at
 // the control rate, with x* interpolated linearly inside the knot:
 //   i = floor((t - t_p) / h),  x*(t) = x*_i + (t - t_p - i h)/h (x*_{i+1} - x*_i)
 //   u = clamp(u*_i + K_i (x - x*(t)))                      (the sign convention of controller.hpp)
-// Failures and fallbacks (status kFallback, counted in stats()):
+// Failures and fallbacks (status kFallback, counted in stats(); the table of every
+// controller's faults is in controller.hpp and docs/faults.md):
 //   - a replan fails (backward pass failed at maximal regularisation, non-finite values, no
-//     descent, cost past max_cost): keep flying the last accepted plan while it covers t, then
-//     the fallback LQR (set_fallback) about the trim; the next successful replan recovers;
-//   - a non-finite measurement: no replan; the plan's open-loop u*_i (or the LQR's trim hold).
+//     descent, an iteration limit refused, cost non-finite or past max_cost): keep flying the
+//     last accepted plan's law while it covers t (kFallback: the plan is stale), then the
+//     fallback LQR (set_fallback) about the trim tracking the reference, or sat(u_trim)
+//     without one; the next replan is tried one replan_period later, and the first accepted
+//     one recovers (kOk / kLimited from that call on);
+//   - a rejected measurement (the measurement check of controller.hpp: non-finite, out of its
+//     box, near a singular angle; or t non-finite): no replan (the iLQR would roll out the
+//     model from a state it cannot represent), u = sat(u*_i) of the plan in force while it
+//     covers t, else sat(u_trim); counted in stats().rejected_measurements with the last
+//     verdict. The replan clock keeps running: the first good measurement at or past the
+//     next replan instant replans, and until then the plan's law is flown again.
+//   - a replan that misses `deadline` is still flown (the command is computed after the
+//     replan in any case); it is counted in deadline_misses for the caller to act on.
 // Work per call: a replan call costs `iterations` x (H linearisations + H Riccati steps + H
 // to (1 + max_line_search) H model steps) plus one rollout of H steps; other calls cost one
 // m x n gain product. Nothing allocates after construction; with StaticStorage<K>
@@ -54,6 +66,9 @@ struct MpcOptions {
   int iterations = 1;           ///< iLQR iterations per replan (1: real-time iteration)
   double max_cost = 1e12;       ///< a replan with a larger cost counts as failed
   double deadline = 0.01;       ///< [s]: a replan taking longer counts as a deadline miss
+  /// Accept a replan that ends at its iteration budget without converging (kIterationLimit):
+  /// the real-time iteration's normal case. false: only a converged replan is flown.
+  bool accept_iteration_limit = true;
 };
 
 struct MpcStats {
@@ -67,6 +82,8 @@ struct MpcStats {
   double replan_time_last_s = 0.0;
   double replan_time_max_s = 0.0;
   IlqrStatus last_solve = IlqrStatus::kNotSolved;
+  long rejected_measurements = 0;     ///< calls whose measurement the check rejected
+  MeasurementVerdict last_rejected{};  ///< the verdict of the last rejected measurement
 };
 
 template <class Model, class Clock = std::chrono::steady_clock, class Storage = DynamicStorage>
@@ -91,6 +108,7 @@ class Mpc {
     o.max_iterations = options.iterations;
     o.refresh_gains = false;
     o.unconstrained_warmup = 0;
+    check_ = DefaultMeasurementCheck<Model, Model::kStates, Scalar>::make();
     valid_ = solver_.set_options(o) && options.horizon >= 1 &&
              (kMaxKnots == 0 || options.horizon <= kMaxKnots) && options.iterations >= 1 &&
              options.replan_period > 0.0 && options.control_dt > 0.0 &&
@@ -131,6 +149,21 @@ class Mpc {
   }
   /// The LQR flown when no plan covers t (must outlive the MPC); optional.
   void set_fallback(const FallbackLqr* lqr) { fallback_ = lqr; }
+  /// The envelope a measurement must pass to be replanned from and fed back (controller.hpp;
+  /// default: DefaultMeasurementCheck of the model). false (unchanged) unless check.valid().
+  bool set_measurement_check(const MeasurementCheck<Model::kStates, Scalar>& check) noexcept {
+    if (!check.valid()) return false;
+    check_ = check;
+    return true;
+  }
+  const MeasurementCheck<Model::kStates, Scalar>& measurement_check() const noexcept {
+    return check_;
+  }
+  /// Why control() would reject x (ok() when it would not).
+  template <typename Derived>
+  MeasurementVerdict check_measurement(const Eigen::MatrixBase<Derived>& x) const noexcept {
+    return check_.check(x);
+  }
   /// Forgets the plan and the statistics (the next call replans from the trim input).
   void reset() {
     have_plan_ = false;
@@ -148,11 +181,16 @@ class Mpc {
       clamp_to_bounds(u, solver_.input_lower_bound(), solver_.input_upper_bound());
       return ControlStatus::kFailed;
     }
-    const bool finite = x.allFinite() && std::isfinite(t);
+    const MeasurementVerdict verdict = check_.check(x);
+    const bool usable = verdict.ok() && std::isfinite(t);
     const bool due = stats_.replans == 0 || calls_since_replan_ >= replan_every_;
-    if (finite && due) replan(t, x);
+    if (usable && due) replan(t, x);
     ++calls_since_replan_;
-    if (!finite) return fallback_nonfinite(t, u);
+    if (!usable) {
+      ++stats_.rejected_measurements;
+      stats_.last_rejected = verdict;  // ok() here means t was non-finite
+      return fallback_open_loop(t, u);
+    }
     if (have_plan_ && knot_of(t) < solver_.horizon()) {
       const ControlStatus s = plan_law(t, x, u);
       if (!plan_fresh_ && s != ControlStatus::kFallback) return count(ControlStatus::kFallback);
@@ -231,8 +269,10 @@ class Mpc {
     stats_.iterations_last = solver_.stats().iterations;
     stats_.iterations_total += solver_.stats().iterations;
     const double J = static_cast<double>(solver_.cost());
-    const bool ok = (st == IlqrStatus::kConverged || st == IlqrStatus::kIterationLimit) &&
-                    std::isfinite(J) && J <= options_.max_cost;
+    const bool accepted_status =
+        st == IlqrStatus::kConverged ||
+        (st == IlqrStatus::kIterationLimit && options_.accept_iteration_limit);
+    const bool ok = accepted_status && std::isfinite(J) && J <= options_.max_cost;
     if (ok) {
       for (int i = 0; i < H; ++i) {
         const std::size_t k = static_cast<std::size_t>(i);
@@ -272,7 +312,8 @@ class Mpc {
                : ControlStatus::kOk;
   }
 
-  ControlStatus fallback_nonfinite(double t, InputVec& u) noexcept {
+  /// A rejected measurement: the open-loop command of the plan in force at t, or the trim.
+  ControlStatus fallback_open_loop(double t, InputVec& u) noexcept {
     if (have_plan_ && std::isfinite(t) && knot_of(t) < solver_.horizon())
       u = pu_[static_cast<std::size_t>(knot_of(t))];
     else
@@ -303,6 +344,7 @@ class Mpc {
   bool valid_ = false;
   const PayloadReference* reference_ = nullptr;
   const FallbackLqr* fallback_ = nullptr;
+  MeasurementCheck<Model::kStates, Scalar> check_;
   StateVec x_trim_;
   InputVec u_trim_;
   VectorX x_trim_ref_;  ///< the trim in double, for the reference states

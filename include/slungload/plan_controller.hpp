@@ -8,13 +8,17 @@
 //   u = clamp(u*_i + K_i (x - x*_i), u_min, u_max)        (the sign convention of controller.hpp)
 // x_ref is not used: the plan already encodes the reference it was optimised for.
 //   kOk / kLimited   the law at knot i
-//   kFallback        x non-finite: u = clamp(u*_i) (the plan's open-loop command); or t past
+//   kFallback        x fails the measurement check (controller.hpp: non-finite, out of its
+//                    box, near a singular angle): u = clamp(u*_i) (the plan's open-loop
+//                    command; the feedback K_i (x - x*_i) of a rejected x is not used); or t past
 //                    the plan's end: the law at the last knot, u*_{N-1} + K_{N-1} (x - x*_{N-1});
 //                    or t before its start: the law at knot 0
 //   kFailed          not armed (arm() was not called, or refused the plan): u = u_safe
 // arm() refuses a plan whose solve did not end in an accepted status (ilqr.hpp: converged,
 // or the iteration limit when accept_iteration_limit), so gains from a failed backward pass
-// are never flown.
+// are never flown. The measurement check starts as DefaultMeasurementCheck of the plan's
+// model (the slung-load envelope for the slung-load model); the first good measurement after
+// a rejected one is flown with the law again (the controller keeps no fault state).
 #include <cmath>
 
 #include "slungload/controller.hpp"
@@ -22,14 +26,49 @@
 
 namespace slungload {
 
+namespace detail {
+/// The model a plan was optimised on (void when the solver is not an Ilqr).
+template <class Solver>
+struct PlanModelOf {
+  using type = void;
+};
+template <class Model, class Storage, class Clock>
+struct PlanModelOf<Ilqr<Model, Storage, Clock>> {
+  using type = Model;
+};
+}  // namespace detail
+
 template <class Solver>
 class PlanController {
  public:
   using StateVec = typename Solver::StateVec;
   using InputVec = typename Solver::InputVec;
+  using Scalar = typename StateVec::Scalar;
+  static constexpr int kStates = StateVec::RowsAtCompileTime;
+  using Check = MeasurementCheck<kStates, Scalar>;
 
-  /// u_safe: the command of kFailed (e.g. the trim input).
-  explicit PlanController(const InputVec& u_safe) noexcept : u_safe_(u_safe) {}
+  /// u_safe: the command of kFailed (e.g. the trim input). A non-finite entry of u_safe is
+  /// replaced by 0 (the command is never non-finite).
+  explicit PlanController(const InputVec& u_safe) noexcept
+      : u_safe_(u_safe),
+        check_(DefaultMeasurementCheck<typename detail::PlanModelOf<Solver>::type, kStates,
+                                       Scalar>::make()) {
+    for (int i = 0; i < u_safe_.size(); ++i)
+      if (!std::isfinite(u_safe_(i))) u_safe_(i) = Scalar(0);
+  }
+
+  /// The envelope control() accepts x in (controller.hpp); false (unchanged) unless valid.
+  bool set_measurement_check(const Check& check) noexcept {
+    if (!check.valid()) return false;
+    check_ = check;
+    return true;
+  }
+  const Check& measurement_check() const noexcept { return check_; }
+  /// Why control() would reject x (ok() when it would not).
+  template <typename Derived>
+  MeasurementVerdict check_measurement(const Eigen::MatrixBase<Derived>& x) const noexcept {
+    return check_.check(x);
+  }
 
   /// Flies `plan` (which must outlive this controller) from t_start with knot period dt.
   /// Returns false (and stays disarmed) when the solve's status is not accepted or dt <= 0.
@@ -65,7 +104,7 @@ class PlanController {
     } else {
       i = static_cast<int>(s);
     }
-    if (!x.allFinite()) {
+    if (!check_.check(x).ok()) {  // a rejected measurement: the plan's open loop at knot i
       u = p.control(i);
       clamp_to_bounds(u, p.input_lower_bound(), p.input_upper_bound());
       return ControlStatus::kFallback;
@@ -85,6 +124,7 @@ class PlanController {
  private:
   const Solver* plan_ = nullptr;
   InputVec u_safe_;
+  Check check_;
   double t_start_ = 0.0;
   double dt_ = 1.0;
 };
