@@ -28,6 +28,7 @@ include(${CMAKE_CURRENT_SOURCE_DIR}/reference.cmake)
 include(${CMAKE_CURRENT_SOURCE_DIR}/closed_loop.cmake)
 if(SLUNGLOAD_WITH_SUNDIALS)
   include(${CMAKE_CURRENT_SOURCE_DIR}/sim.cmake)
+  include(${CMAKE_CURRENT_SOURCE_DIR}/faults.cmake)  # needs the CVODE plant
 endif()
 if(SLUNGLOAD_WITH_IPOPT)
   include(${CMAKE_CURRENT_SOURCE_DIR}/trim.cmake)
