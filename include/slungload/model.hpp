@@ -263,6 +263,50 @@ inline void accelerations_and_tensions(const Params& p, const VecQ<S>& q, const 
   rope_tensions<S>(p, t, qdd, T);
 }
 
+// ---- external forces (wind drag, pushes) -----------------------------------------------
+// Forces in the inertial frame acting at the payload and at each quadrotor's centre of mass
+// (no moment about the centre). By virtual work, with xi_Q = xi_P + L rho(a):
+//   delta W = F_P . delta xi_P + sum_k F_k . (delta xi_P + L J_k delta a_k)
+//   =>  Q_P += F_P + sum_k F_k,   Q_a_k += L J_k^T F_k,   Q_eta unchanged,
+// which is exactly how the rotor force F_k of quadrotor k enters (it acts at the same point),
+// so F_k is added to QuadTerms::force; and the rope tension from quadrotor k's Newton
+// equation, T_k = rho_k . (F_k + F_ext,k - m_k g E3 - m_k xi_Q_ddot), includes it too.
+template <typename S>
+struct ExternalForces {
+  Vec3<S> payload = Vec3<S>::Zero();                      ///< on the payload [N]
+  Vec3<S> quad[kNumQuads] = {Vec3<S>::Zero(), Vec3<S>::Zero()};  ///< on quadrotor k [N]
+};
+
+/// Accelerations and rope tensions at (q, qdot, u) with external forces `ext`.
+template <typename S, typename DerivedU>
+inline void accelerations_and_tensions(const Params& p, const VecQ<S>& q, const VecQ<S>& qd,
+                                       const Eigen::MatrixBase<DerivedU>& u,
+                                       const ExternalForces<S>& ext, VecQ<S>& qdd,
+                                       Eigen::Matrix<S, 2, 1>& T) {
+  QuadTerms<S> t[kNumQuads];
+  for (int k = 0; k < kNumQuads; ++k) {
+    quad_terms<S>(p, q, qd, u, k, t[k]);
+    t[k].force += ext.quad[k];
+  }
+  VecQ<S> f;
+  forcing<S>(p, t, f);
+  f.template segment<3>(qi::kXP) += ext.payload;
+  accelerations<S>(p, t, f, qdd);
+  rope_tensions<S>(p, t, qdd, T);
+}
+
+/// xdot = F(x, u) with external forces `ext` (eq. 9 order).
+template <typename S, typename DerivedX, typename DerivedU>
+inline void dynamics(const Params& p, const Eigen::MatrixBase<DerivedX>& x,
+                     const Eigen::MatrixBase<DerivedU>& u, const ExternalForces<S>& ext,
+                     VecX<S>& xdot) {
+  VecQ<S> q, qd, qdd;
+  split_state<DerivedX, S>(x, q, qd);
+  Eigen::Matrix<S, 2, 1> T;
+  accelerations_and_tensions<S>(p, q, qd, u, ext, qdd, T);
+  join_state<S>(qd, qdd, xdot);
+}
+
 /// Kinetic energy T of eq. (2).
 template <typename S>
 inline S kinetic_energy(const Params& p, const VecQ<S>& q, const VecQ<S>& qd) {

@@ -343,4 +343,30 @@ class SplineReference final : public PayloadReference {
   Eigen::Matrix3Xd m_;  ///< second derivatives at the knots (3 x n)
 };
 
+/// Holds the start of another reference for `hold` seconds, then follows it:
+///   p(t) = inner(0), v = a = 0            for t < hold
+///   p(t) = inner(t - hold) (v, a too)     for t >= hold
+/// Continuous in p, v and a when the inner reference starts at rest with zero acceleration
+/// (the figure-eight does). Holds a reference to `inner`, which must outlive it.
+class HoldThenReference final : public PayloadReference {
+ public:
+  HoldThenReference(const PayloadReference& inner, double hold) noexcept
+      : inner_(inner), hold_(hold > 0.0 ? hold : 0.0) {}
+  void sample(double t, PayloadSample& s) const noexcept override {
+    if (t < hold_) {
+      inner_.sample(0.0, s);
+      s.velocity.setZero();
+      s.acceleration.setZero();
+    } else {
+      inner_.sample(t - hold_, s);
+    }
+  }
+  const char* name() const noexcept override { return "hold-then"; }
+  double hold() const noexcept { return hold_; }
+
+ private:
+  const PayloadReference& inner_;
+  double hold_;
+};
+
 }  // namespace slungload

@@ -223,6 +223,33 @@ struct CvodePlant::Impl {
 
   Impl(const Params& params, const PlantOptions& opts) : p(params), o(opts) {}
 
+  const ExternalForceField* field = nullptr;  ///< external forces (set_external_forces)
+
+  /// xdot = F(x, u) at time tt, with the external forces when a field is set.
+  void vector_field(double tt, const VectorX& xx, VectorX& f) const {
+    if (field == nullptr) {
+      dynamics<double>(p, xx, u, f);
+      return;
+    }
+    ExternalForces<double> ext;
+    field->forces(tt, xx, ext);
+    dynamics<double>(p, xx, u, ext, f);
+  }
+  /// Rope tensions at (tt, xx) with the held input, with the external forces.
+  Eigen::Vector2d tensions_at(double tt, const VectorX& xx) const {
+    VectorQ q, qd, qdd;
+    Eigen::Vector2d T;
+    split_state<VectorX, double>(xx, q, qd);
+    if (field == nullptr) {
+      accelerations_and_tensions<double>(p, q, qd, u, qdd, T);
+    } else {
+      ExternalForces<double> ext;
+      field->forces(tt, xx, ext);
+      accelerations_and_tensions<double>(p, q, qd, u, ext, qdd, T);
+    }
+    return T;
+  }
+
   void setup();
   StepReport fail(PlantStatus s, int index, std::string msg);
   StepReport cvode_failure(int flag, const char* call);
@@ -262,12 +289,12 @@ void CvodePlant::Impl::on_message(void* user, int code, const char* where, const
 
 // xdot = F(x, u) with the held input u. A non-finite value is a recoverable error (> 0):
 // CVODE retries with a smaller step, and fails with CV_REPTD_RHSERR if it persists.
-int CvodePlant::Impl::rhs(sun::Real /*t*/, N_Vector yv, N_Vector ydot, void* data) {
+int CvodePlant::Impl::rhs(sun::Real t, N_Vector yv, N_Vector ydot, void* data) {
   auto* self = static_cast<Impl*>(data);
   ++self->rhs_count;
-  const Eigen::Map<const VectorX> x(N_VGetArrayPointer(yv));
+  const VectorX x = Eigen::Map<const VectorX>(N_VGetArrayPointer(yv));
   VectorX f;
-  dynamics<double>(self->p, x, self->u, f);
+  self->vector_field(t, x, f);
   if (!f.allFinite()) return 1;
   Eigen::Map<VectorX>(N_VGetArrayPointer(ydot)) = f;
   return 0;
@@ -289,10 +316,7 @@ int CvodePlant::Impl::roots(sun::Real t, N_Vector yv, sun::Real* gout, void* dat
     // the same u: check_tension_at_start() has just computed exactly these tensions.
     T = self->start_tensions;
   } else {
-    const Eigen::Map<const VectorX> x(N_VGetArrayPointer(yv));
-    VectorQ q, qd, qdd;
-    split_state<Eigen::Map<const VectorX>, double>(x, q, qd);
-    accelerations_and_tensions<double>(self->p, q, qd, self->u, qdd, T);
+    T = self->tensions_at(t, VectorX(Eigen::Map<const VectorX>(N_VGetArrayPointer(yv))));
   }
   self->start_tensions_valid = false;
   if (!T.allFinite()) return -1;
@@ -396,10 +420,7 @@ StepReport CvodePlant::Impl::check_after_step() {
                        coordinate_name(c.index), x(x_pos(c.index)), o.singular_margin_rad,
                        slungload::to_string(c.status)));
   if (o.check_tension) {
-    VectorQ q, qd, qdd;
-    Eigen::Vector2d T;
-    split_state<VectorX, double>(x, q, qd);
-    accelerations_and_tensions<double>(p, q, qd, u, qdd, T);
+    const Eigen::Vector2d T = tensions_at(t, x);
     for (int k = 0; k < kNumQuads; ++k)
       if (!(T(k) > o.min_tension))
         return fail(PlantStatus::kRopeSlack, k,
@@ -419,10 +440,7 @@ StepReport CvodePlant::Impl::check_tension_at_start() {
   StepReport r;
   r.t = t;
   if (!o.check_tension) return r;
-  VectorQ q, qd, qdd;
-  Eigen::Vector2d T;
-  split_state<VectorX, double>(x, q, qd);
-  accelerations_and_tensions<double>(p, q, qd, u, qdd, T);
+  const Eigen::Vector2d T = tensions_at(t, x);
   start_tensions = T;
   start_tensions_valid = true;
   for (int k = 0; k < kNumQuads; ++k)
@@ -443,10 +461,7 @@ StepReport CvodePlant::Impl::slack_at_root() {
   if (flag < 0) return cvode_failure(flag, "CVodeGetRootInfo");
   int k = 0;
   while (k < kNumQuads - 1 && found[k] == 0) ++k;
-  VectorQ q, qd, qdd;
-  Eigen::Vector2d T;
-  split_state<VectorX, double>(x, q, qd);
-  accelerations_and_tensions<double>(p, q, qd, u, qdd, T);
+  const Eigen::Vector2d T = tensions_at(t, x);
   return fail(PlantStatus::kRopeSlack, k,
               format("rope %d tension fell to min_tension %.3g N inside the control interval "
                      "(root of T - min_tension; T = %.6g N there; rope slack: the rigid-rope "
@@ -618,11 +633,10 @@ CvodePlant::Stats CvodePlant::stats() const { return impl_->totals; }
 Eigen::Vector2d CvodePlant::tensions() const {
   const Impl& d = *impl_;
   if (!d.u.allFinite()) return Eigen::Vector2d::Constant(std::numeric_limits<double>::quiet_NaN());
-  VectorQ q, qd, qdd;
-  Eigen::Vector2d T;
-  split_state<VectorX, double>(d.x, q, qd);
-  accelerations_and_tensions<double>(d.p, q, qd, d.u, qdd, T);
-  return T;
+  return d.tensions_at(d.t, d.x);
 }
+
+void CvodePlant::set_external_forces(const ExternalForceField* field) { impl_->field = field; }
+const ExternalForceField* CvodePlant::external_forces() const { return impl_->field; }
 
 }  // namespace slungload::sim

@@ -76,6 +76,7 @@
 
 #include <Eigen/Core>
 
+#include "slungload/disturbance.hpp"
 #include "slungload/model.hpp"
 #include "slungload/params.hpp"
 #include "slungload/state.hpp"
@@ -167,6 +168,13 @@ class CvodePlant {
   Eigen::Vector2d tensions() const;
   const Params& params() const;
   const PlantOptions& options() const;
+
+  /// External forces (wind drag, disturbances: disturbance.hpp) added to the model's
+  /// forcing in the right-hand side, the tension checks and tensions(); nullptr (the
+  /// default) for none. Not owned: the field must outlive its use by this plant. The
+  /// Newton methods' Jacobian does not include the field (it only steers the iteration).
+  void set_external_forces(const ExternalForceField* field);
+  const ExternalForceField* external_forces() const;
 
   /// Counters accumulated since construction (CVODE's own counters restart at every
   /// CVodeReInit). rhs_evals counts every right-hand side CVODE requested, including
