@@ -8,7 +8,9 @@
 //   1. warm start by shifting the previous plan by s = (t - t_p) / h knots (not necessarily
 //      whole: a 10 ms replan period on 15 ms knots shifts by 2/3 of a knot):
 //        u_i <- u*(s + i), linear between knots, u*_{H-1} past the plan's end
-//      (the trim input before any plan)
+//      (the trim input before any plan); then, with feedback_warm_start (the default), the
+//      controls are replaced by the shifted plan's feedback law rolled out from x on the model
+//      (feedback_warm_start() below: the open-loop rollout from an off-plan state diverges)
 //   2. references xref_i = reference_state(reference(t - t_start + i h), x_trim), i = 0 .. H
 //   3. `iterations` iLQR iterations from x (ilqr.hpp solve with max_iterations = iterations,
 //      refresh_gains = false: one backward pass per iteration, the gains of the last backward
@@ -66,6 +68,10 @@ struct MpcOptions {
   int iterations = 1;           ///< iLQR iterations per replan (1: real-time iteration)
   double max_cost = 1e12;       ///< a replan with a larger cost counts as failed
   double deadline = 0.01;       ///< [s]: a replan taking longer counts as a deadline miss
+  /// Warm start each replan by rolling the previous plan's feedback law out from the
+  /// measured state (feedback_warm_start() in the class); false: the shifted controls alone
+  /// (the open-loop rollout of the real-time iteration in its textbook form).
+  bool feedback_warm_start = true;
   /// Accept a replan that ends at its iteration budget without converging (kIterationLimit):
   /// the real-time iteration's normal case. false: only a converged replan is flown.
   bool accept_iteration_limit = true;
@@ -257,6 +263,7 @@ class Mpc {
         warm_u_ = pu_[k] + frac * (pu_[k + 1] - pu_[k]);
         solver_.set_control(i, warm_u_);
       }
+      if (options_.feedback_warm_start) feedback_warm_start(x, shift);
     } else {
       solver_.set_controls(u_trim_);
     }
@@ -292,6 +299,40 @@ class Mpc {
     stats_.replan_time_last_s = dt;
     if (dt > stats_.replan_time_max_s) stats_.replan_time_max_s = dt;
     if (dt > options_.deadline) ++stats_.deadline_misses;
+  }
+
+  /// 1b. The closed-loop warm start: the shifted plan's own feedback law rolled out on the
+  /// model from the measured state,
+  ///   x_0 = x,   u_i = sat(u_w,i + K_w,i (x_i - x_w,i)),   x_{i+1} = f(x_i, u_i),
+  /// (x_w, u_w, K_w) the plan in force shifted by `shift` knots (x_w linear between knots,
+  /// K_w of the knot the shifted time falls in; past the plan's end its last knot). The
+  /// iLQR then starts from a trajectory the plan's feedback keeps near the plan, instead of
+  /// the open-loop rollout of u_w from x, which diverges from any state off the plan where
+  /// the system is unstable (a quadrotor's attitude is) and so fails the replan exactly when
+  /// noise, wind, delay or a model error push the state off the plan. A rollout that turns
+  /// non-finite leaves the remaining controls open loop (the solve then reports it).
+  void feedback_warm_start(const StateVec& x, double shift) noexcept {
+    const int H = solver_.horizon();
+    wx_ = x;
+    for (int i = 0; i < H; ++i) {
+      const double s = shift + static_cast<double>(i);
+      const long j = static_cast<long>(s + 1e-9);
+      const std::size_t k = static_cast<std::size_t>(j >= H - 1 ? H - 1 : j);
+      if (j >= H) {
+        wxp_ = px_[static_cast<std::size_t>(H)];
+      } else {
+        const Scalar frac = static_cast<Scalar>(std::max(0.0, std::min(1.0, s - static_cast<double>(j))));
+        wxp_ = px_[k] + frac * (px_[k + 1] - px_[k]);
+      }
+      warm_u_ = solver_.control(i);
+      warm_u_.noalias() += pK_[k] * (wx_ - wxp_);
+      if (!warm_u_.allFinite()) return;
+      clamp_to_bounds(warm_u_, solver_.input_lower_bound(), solver_.input_upper_bound());
+      solver_.set_control(i, warm_u_);
+      solver_.model().step(wx_, warm_u_, wxn_);
+      if (!wxn_.allFinite()) return;
+      wx_ = wxn_;
+    }
   }
 
   ControlStatus plan_law(double t, const StateVec& x, InputVec& u) const noexcept {
@@ -350,6 +391,7 @@ class Mpc {
   VectorX x_trim_ref_;  ///< the trim in double, for the reference states
   VectorU u_trim_ref_ = VectorU::Zero();
   InputVec warm_u_;
+  StateVec wx_ = StateVec::Zero(), wxp_ = StateVec::Zero(), wxn_ = StateVec::Zero();  ///< warm start
   double t_start_ = 0.0;
   double h_ = 0.01;
   long replan_every_ = 10;
