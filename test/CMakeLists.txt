@@ -29,6 +29,7 @@ include(${CMAKE_CURRENT_SOURCE_DIR}/closed_loop.cmake)
 if(SLUNGLOAD_WITH_SUNDIALS)
   include(${CMAKE_CURRENT_SOURCE_DIR}/sim.cmake)
   include(${CMAKE_CURRENT_SOURCE_DIR}/faults.cmake)  # needs the CVODE plant
+  include(${CMAKE_CURRENT_SOURCE_DIR}/robustness.cmake)  # disturbances; the campaign app when built
 endif()
 if(SLUNGLOAD_WITH_IPOPT)
   include(${CMAKE_CURRENT_SOURCE_DIR}/trim.cmake)

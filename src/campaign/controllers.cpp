@@ -1,0 +1,110 @@
+#include "controllers.hpp"
+
+#include "slungload/ilqr_warm_start.hpp"
+
+namespace slungload::campaign {
+
+namespace {
+DiscreteMethod method_of(const std::string& name) {
+  return name == "rk4" ? DiscreteMethod::kRk4 : DiscreteMethod::kSemiImplicitEuler;
+}
+}  // namespace
+
+trim::TrimResult solve_configured_trim(const io::ExperimentConfig& c) {
+  trim::TrimRequest r;
+  r.payload_position = Eigen::Vector3d(c.trim.payload_position[0], c.trim.payload_position[1],
+                                       c.trim.payload_position[2]);
+  for (std::size_t k = 0; k < 2; ++k) {
+    r.alpha[k] = c.trim.alpha_deg[k] * kDegToRad;
+    r.beta[k] = c.trim.beta_deg[k] * kDegToRad;
+    r.yaw[k] = c.trim.yaw_deg[k] * kDegToRad;
+  }
+  return trim::solve_trim(c.params, r);
+}
+
+std::unique_ptr<SlungLoadLqr> make_lqr(const io::ExperimentConfig& c, const trim::TrimResult& t) {
+  const SlungLoadDiscrete model(c.params, c.dt, DiscreteMethod::kSemiImplicitEuler);
+  auto solver = std::make_unique<SlungLoadDareSolver>();
+  auto lqr = std::make_unique<SlungLoadLqr>();
+  const DareStatus st = design_lqr(*lqr, model, t.x, t.u, state_weight_matrix(c.weights),
+                                   input_weight_matrix(c.weights), *solver);
+  if (st != DareStatus::kOk) throw SetupError(std::string("lqr: DARE failed: ") + to_string(st));
+  return lqr;
+}
+
+std::unique_ptr<SlungLoadIlqr> solve_ilqr_plan(const io::ExperimentConfig& c,
+                                               const trim::TrimResult& t,
+                                               const PayloadReference& reference,
+                                               const VectorX& x0, IlqrProgressCallback progress) {
+  const DiscreteMethod method = method_of(c.ilqr.discretisation);
+  const SlungLoadDiscrete model(c.params, c.dt, method);
+  const int steps = static_cast<int>(std::lround(c.duration / c.dt));
+  IlqrOptions opt;
+  opt.max_iterations = c.ilqr.max_iterations;
+  opt.cost_tolerance = c.ilqr.cost_tolerance;
+  auto solver = std::make_unique<SlungLoadIlqr>(model, steps, opt);
+  const MatrixXX Q = state_weight_matrix(c.weights);
+  const Eigen::Matrix<double, kNu, kNu> R = input_weight_matrix(c.weights);
+  solver->set_input_bounds(VectorU::Constant(c.params.rotor_speed_min),
+                           VectorU::Constant(c.params.rotor_speed_max));
+  if (!set_tracking_reference(*solver, reference, t.x, t.u, 0.0, c.dt))
+    throw SetupError("ilqr: the reference is not finite over the horizon");
+  auto dare = std::make_unique<SlungLoadDareSolver>();
+  MatrixXX Qf = Q;
+  if (c.ilqr.terminal_weight == "dare") {
+    auto res = std::make_unique<DareResult<kNx, kNu>>();
+    const DareStatus ds =
+        dare_terminal_weight(model, solver->reference(steps), t.u, Q, R, *dare, *res, Qf);
+    if (ds != DareStatus::kOk)
+      throw SetupError(std::string("ilqr: DARE for the terminal weight failed: ") + to_string(ds));
+  }
+  if (!solver->set_weights(Q, R, Qf)) throw SetupError("ilqr: invalid weights");
+  bool warm = false;
+  if (c.ilqr.initialization == "lqr") {
+    auto lqr = std::make_unique<SlungLoadLqr>();
+    if (design_lqr(*lqr, model, t.x, t.u, Q, R, *dare) != DareStatus::kOk)
+      throw SetupError("ilqr: the LQR of the warm start could not be designed");
+    const WarmStartResult ws = closed_loop_warm_start(*solver, model, *lqr, x0, c.dt);
+    warm = ws.ok && ws.max_error_inf < 1e3;  // else the LQR cannot follow: start from the trim
+  }
+  if (!warm) solver->set_controls(t.u);
+  if (progress != nullptr) solver->set_progress_callback(progress);
+  const IlqrStatus st = solver->solve(x0);
+  PlanController<SlungLoadIlqr> probe(t.u);
+  if (!probe.arm(*solver, 0.0, c.dt, c.ilqr.accept_iteration_limit))
+    throw SetupError(std::string("ilqr: the solve ended with '") + to_string(st) +
+                     "': no plan to fly");
+  return solver;
+}
+
+std::unique_ptr<SlungLoadMpc> make_mpc(const io::ExperimentConfig& c, const trim::TrimResult& t,
+                                       const PayloadReference& reference,
+                                       const SlungLoadLqr* fallback) {
+  const io::MpcSettings& ms = c.mpc;
+  const SlungLoadDiscrete knot_model(c.params, ms.knot_dt, method_of(ms.discretisation));
+  const MatrixXX Q = state_weight_matrix(c.weights);
+  const Eigen::Matrix<double, kNu, kNu> R = input_weight_matrix(c.weights);
+  MatrixXX Qf = Q;
+  {
+    auto dare = std::make_unique<SlungLoadDareSolver>();
+    auto res = std::make_unique<DareResult<kNx, kNu>>();
+    if (dare_terminal_weight(knot_model, t.x, t.u, Q, R, *dare, *res, Qf) != DareStatus::kOk)
+      throw SetupError("mpc: DARE at the knot period failed");
+  }
+  MpcOptions mo;
+  mo.horizon = ms.horizon;
+  mo.replan_period = ms.replan_period;
+  mo.control_dt = c.dt;
+  mo.iterations = ms.iterations;
+  mo.deadline = ms.replan_period;
+  auto mpc = std::make_unique<SlungLoadMpc>(knot_model, mo);
+  if (!mpc->valid()) throw SetupError("mpc: invalid options");
+  if (!mpc->set_weights(Q, R, Qf)) throw SetupError("mpc: invalid weights");
+  mpc->set_input_bounds(VectorU::Constant(c.params.rotor_speed_min),
+                        VectorU::Constant(c.params.rotor_speed_max));
+  mpc->set_reference(reference, t.x, t.u);
+  mpc->set_fallback(fallback);
+  return mpc;
+}
+
+}  // namespace slungload::campaign

@@ -1,0 +1,47 @@
+#pragma once
+// The apps' controller set-up from an experiment configuration, in one place: the trim, the
+// LQR about it, the offline iLQR plan and the MPC, each configured as configs/spiral.toml
+// says. A flight stack that wants what `campaign` or `spiral_sim` flies calls these.
+#include <memory>
+#include <string>
+
+#include "config.hpp"
+#include "reference_factory.hpp"
+#include "slungload/slungload.hpp"
+#include "slungload/trim/trim.hpp"
+
+namespace slungload::campaign {
+
+/// A set-up that cannot be made (a DARE that fails, invalid weights, an iLQR plan that
+/// cannot be flown). The message names the controller and the reason.
+struct SetupError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+using SlungLoadIlqr = Ilqr<SlungLoadDiscrete>;
+using SlungLoadMpc = Mpc<SlungLoadDiscrete>;
+
+/// The trim of the configured equilibrium ([trim]). Throws trim::TrimError.
+trim::TrimResult solve_configured_trim(const io::ExperimentConfig& c);
+
+/// The LQR about the trim on the controller's discrete model at the control period.
+/// Throws SetupError.
+std::unique_ptr<SlungLoadLqr> make_lqr(const io::ExperimentConfig& c, const trim::TrimResult& t);
+
+/// The offline iLQR plan of the configured reference from x0 over c.duration ([ilqr]:
+/// terminal weight, LQR warm start or trim start). Returns the solved solver; throws
+/// SetupError if the plan cannot be flown (arm() would refuse it). `progress` may be null.
+std::unique_ptr<SlungLoadIlqr> solve_ilqr_plan(const io::ExperimentConfig& c,
+                                               const trim::TrimResult& t,
+                                               const PayloadReference& reference,
+                                               const VectorX& x0,
+                                               IlqrProgressCallback progress = nullptr);
+
+/// The MPC of [mpc] on the nominal model, with its terminal weight (P_inf of the DARE at the
+/// knot period), input bounds, the reference and `fallback` (may be null; must outlive it).
+/// Throws SetupError.
+std::unique_ptr<SlungLoadMpc> make_mpc(const io::ExperimentConfig& c, const trim::TrimResult& t,
+                                       const PayloadReference& reference,
+                                       const SlungLoadLqr* fallback);
+
+}  // namespace slungload::campaign
