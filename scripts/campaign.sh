@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Builds the campaign app and runs the robustness campaigns of the README: the figure-eight
-# (200 runs) and the spiral (100 runs), every perturbation on, LQR, offline iLQR and MPC; draws
+# (200 runs) and the spiral (40 runs), every perturbation on, LQR, offline iLQR and MPC; draws
 # the figures (results/campaign_<reference>/figures/) and prints the tables.
 # Usage: bash scripts/campaign.sh [--update-readme] [--runs N] [--jobs J] [--only figure8|spiral]
 #   --update-readme  rewrite the README's campaign tables from the summaries
@@ -10,7 +10,7 @@ here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 update=0
 only=""
 fig8_runs=200
-spiral_runs=100
+spiral_runs=40
 args=()
 while [ $# -gt 0 ]; do
   case "$1" in
