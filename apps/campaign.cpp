@@ -104,21 +104,6 @@ std::vector<ControllerKind> parse_controllers(const std::string& list) {
   return out;
 }
 
-void parse_shard(const std::string& s, int& k, int& n) {
-  const auto slash = s.find('/');
-  bool ok = slash != std::string::npos;
-  if (ok) {
-    try {
-      std::size_t a = 0, b = 0;
-      k = std::stoi(s.substr(0, slash), &a);
-      n = std::stoi(s.substr(slash + 1), &b);
-      ok = a == slash && b == s.size() - slash - 1 && n >= 1 && k >= 1 && k <= n;
-    } catch (const std::exception&) {
-      ok = false;
-    }
-  }
-  if (!ok) throw io::ConfigError("--shard: '" + s + "' is not K/N with 1 <= K <= N");
-}
 
 /// --perturb: "all", "none" or a comma list of model,wind,noise,delay,lag,offset.
 void parse_perturb(const std::string& spec, PerturbationRanges& r) {
@@ -208,7 +193,8 @@ Campaign make_campaign(const Cli& c, int runs, int shard, int num_shards) {
 
 int run_campaign(const Cli& c) {
   int k = 1, n = 1;
-  parse_shard(c.shard, k, n);
+  if (!parse_shard(c.shard, k, n))
+    throw io::ConfigError("--shard: '" + c.shard + "' is not K/N with 1 <= K <= N");
   if (c.runs < 1) throw io::ConfigError("--runs must be >= 1");
   const auto t0 = std::chrono::steady_clock::now();
   const Campaign camp = make_campaign(c, c.runs, k, n);

@@ -29,6 +29,7 @@
 #include <nlohmann/json.hpp>
 
 #include "config.hpp"
+#include "controllers.hpp"
 #include "csv.hpp"
 #include "reference_factory.hpp"
 #include "run_output.hpp"
@@ -167,17 +168,6 @@ void write_run(io::OutputStage& out, const std::string& file, const Flight& f,
   out.write(file + "_summary.json", j.dump(2) + "\n");
 }
 
-trim::TrimResult solve_trim_for(const io::ExperimentConfig& c) {
-  trim::TrimRequest r;
-  r.payload_position = Eigen::Vector3d(c.trim.payload_position[0], c.trim.payload_position[1],
-                                       c.trim.payload_position[2]);
-  for (std::size_t k = 0; k < 2; ++k) {
-    r.alpha[k] = c.trim.alpha_deg[k] * kDegToRad;
-    r.beta[k] = c.trim.beta_deg[k] * kDegToRad;
-    r.yaw[k] = c.trim.yaw_deg[k] * kDegToRad;
-  }
-  return trim::solve_trim(c.params, r);
-}
 
 void print_table(const std::vector<nlohmann::json>& sums) {
   const std::pair<const char*, const char*> rows[] = {
@@ -450,7 +440,7 @@ Setup make_setup(const std::string& config_path, double duration, double dt,
   const VectorX offset = apps::parse_offset(offset_spec);
   VectorX x_given;
   if (!state_spec.empty()) x_given = apps::parse_state(state_spec);
-  s.trim = solve_trim_for(s.cfg);
+  s.trim = campaign::solve_configured_trim(s.cfg);
   s.reference = io::make_reference(s.cfg);
   io::check_reference_start(*s.reference, s.cfg);
   s.x0 = state_spec.empty() ? VectorX(s.trim.x + offset) : x_given;

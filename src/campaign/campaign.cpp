@@ -543,6 +543,8 @@ nlohmann::json read_json_file(const std::string& path) {
   }
 }
 
+}  // namespace
+
 bool parse_shard(const std::string& s, int& k, int& n) {
   const auto slash = s.find('/');
   if (slash == std::string::npos) return false;
@@ -555,7 +557,6 @@ bool parse_shard(const std::string& s, int& k, int& n) {
     return false;
   }
 }
-}  // namespace
 
 void merge_shards(const std::vector<std::string>& shard_dirs, const std::string& out) {
   if (shard_dirs.empty()) throw std::runtime_error("merge: no shard folders given");

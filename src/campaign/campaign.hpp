@@ -133,6 +133,9 @@ nlohmann::json summarize(const nlohmann::json& manifest, const std::vector<RunRe
 /// manifest's ranges.
 std::string runs_csv(const nlohmann::json& manifest, const std::vector<RunRecord>& records);
 
+/// "K/N" with 1 <= K <= N (whole numbers, nothing else in the string).
+bool parse_shard(const std::string& s, int& k, int& n);
+
 /// The ranges recorded in a manifest (throws std::runtime_error on a malformed one).
 PerturbationRanges ranges_from_manifest(const nlohmann::json& manifest);
 nlohmann::json ranges_to_json(const PerturbationRanges& r);
