@@ -309,19 +309,22 @@ std::size_t decode_utf8(std::string_view text, std::size_t i, char32_t& c, const
 
 /// Refuses, with its line and column (in code points), any text toml++ 3.3.0 would take into
 /// undefined behaviour: malformed UTF-8 anywhere, and a character of unsafe_for_toml33()
-/// outside comments and strings. A quote opens a string here only where toml++ parses one
-/// or fails at the quote itself; inside a bare value it is an ordinary character, since
-/// toml++ scans a value that starts with a digit, '+', '-' or '.' up to the next value
-/// terminator (ASCII whitespace, ']', '}', ',', '#'; e.g. the whole of 1"x" or 1="x"), asking
-/// of each character whether it is whitespace. Erring on the safe side: such a value is
-/// assumed wherever one of those characters begins a word or follows '=' or '[' (a bare key
-/// such as 1a="x" is so refused too when its string holds such a character).
+/// outside comments and strings. Which quote opens a string follows toml++'s parser: where a
+/// value may start (after '=', and after '[', ',' or a line break inside an array), a word
+/// that does not start with a quote, '[' or '{' is a bare value (number, date-time, boolean,
+/// inf, nan), which toml++ scans up to the next value terminator (ASCII whitespace, ']', '}',
+/// ',', '#'; over one space into the time of a date-time), asking of each character whether
+/// it is whitespace: a quote there is an ordinary character (the whole of 1"x" or 1="x" is one
+/// value). Elsewhere (keys, table headers) a quote opens a string, or toml++ fails at it.
 void check_toml_characters(std::string_view text, const std::string& source) {
   enum class St { kNormal, kComment, kBasic, kLiteral, kMlBasic, kMlLiteral };
   St st = St::kNormal;
   bool escaped = false;     // basic strings: the previous character was an unescaped backslash
   bool trimming = false;    // multi-line basic: inside the whitespace after a line-ending '\'
-  bool bare_value = false;  // normal: inside a word that toml++ may scan as a bare value
+  bool bare_value = false;  // normal: inside a bare value (see above)
+  bool bare_space = false;  // normal: the previous character was a space ending a bare value
+  bool expect_value = false;  // normal: a value may start here
+  std::string containers;     // the open arrays ('A') and inline tables ('T'), innermost last
   std::size_t line = 1, column = 0;
   const auto run_of = [&](std::size_t i, char q) {
     std::size_t n = 0;
@@ -363,34 +366,61 @@ void check_toml_characters(std::string_view text, const std::string& source) {
       }
       escaped = false;
       trimming = false;
+      bare_space = false;
       i += len - 1;
       continue;
     }
     const char ch = static_cast<char>(b);
-    const char prev = i > 0 ? text[i - 1] : '\n';
     if (ch == '\n') {
       ++line;
       column = 0;
     }
     switch (st) {
-      case St::kNormal:
+      case St::kNormal: {
+        const bool after_bare_space = bare_space;
+        bare_space = false;
         if (terminator(ch)) {
+          bare_space = bare_value && ch == ' ';
           bare_value = false;
-          if (ch == '#') st = St::kComment;
+          if (ch == '#') {
+            st = St::kComment;
+          } else if (ch == '\n') {
+            if (containers.empty()) expect_value = false;  // a key next (in an array: a value)
+          } else if (ch == ',') {
+            if (!containers.empty()) expect_value = containers.back() == 'A';
+          } else if (ch == ']' || ch == '}') {
+            if (!containers.empty() && containers.back() == (ch == ']' ? 'A' : 'T'))
+              containers.pop_back();
+            expect_value = false;
+          }
         } else if (bare_value) {
+          // quotes, '=', '[', '{' are ordinary characters of the value here
+        } else if (after_bare_space && ch >= '0' && ch <= '9') {
+          bare_value = true;  // toml++ scans on over the space (a date-time's time)
         } else if (ch == '"' || ch == '\'') {
           const bool ml = run_of(i, ch) >= 3;
           st = ch == '"' ? (ml ? St::kMlBasic : St::kBasic) : (ml ? St::kMlLiteral : St::kLiteral);
           if (ml) { i += 2; column += 2; }
           escaped = trimming = false;
-        } else if (((ch >= '0' && ch <= '9') || ch == '+' || ch == '-' || ch == '.') &&
-                   (terminator(prev) || prev == '=' || prev == '[' ||
-                    static_cast<unsigned char>(prev) >= 0x80)) {
+          expect_value = false;
+        } else if (ch == '=') {
+          expect_value = true;
+        } else if (ch == '[') {
+          if (expect_value) containers += 'A';  // an array (else a table header)
+        } else if (ch == '{') {
+          if (expect_value) containers += 'T';
+          expect_value = false;
+        } else if (expect_value) {
           bare_value = true;
+          expect_value = false;
         }
         break;
+      }
       case St::kComment:
-        if (ch == '\n') st = St::kNormal;
+        if (ch == '\n') {
+          st = St::kNormal;
+          if (containers.empty()) expect_value = false;
+        }
         break;
       case St::kBasic:
       case St::kMlBasic: {

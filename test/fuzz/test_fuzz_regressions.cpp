@@ -195,12 +195,23 @@ TEST(FuzzRegression, Toml33QuotesInsideABareValueOpenNoString) {
          {"duration = 1\"C\"\n", "duration=1\"C\"\n", "duration = -\"C\"\n", "x = +'C'\n",
           "x = .5\"C\"\n", "x = 0x1'C'\n", "x = 1=\"C\"\n", "x = 1[\"C\"]\n", "x = [1\"C\"]\n",
           "x = [1,2\"C\"]\n", "x = [\n 1\"C\"]\n", "x = { a = 1\"C\" }\n", "x = {a=1\"C\"}\n",
-          "d = 1979-05-27 1\"C\"\n", "d = 1979-05-27T07:32:00\"C\"\n", "x = 1_0\"\"\"C\"\"\"\n"}) {
+          "d = 1979-05-27 1\"C\"\n", "d = 1979-05-27T07:32:00\"C\"\n", "x = 1_0\"\"\"C\"\"\"\n",
+          "x = t\"C\"\n", "x = [[1], [2, 3'C']]\n", "x = [ # c\n  1\"C\"]\n",
+          // and the other way round: a key that looks like a number, then a string holding
+          // a terminator (found by an exhaustive check against toml++'s header)
+          "1='#'C\n", "1=\" \"C\n", "-1 = \",\"C\n", "x = { 1 = ']' C }\n"}) {
       const std::string text = replace_all(pattern, "C", utf8(c));
       const std::string e = config_error(text);
       EXPECT_TRUE(refused_by_guard(e)) << text << " -> " << e;
       EXPECT_NE(e.find(hex(c)), std::string::npos) << e;
     }
+  }
+  // where toml++ parses a string, the guard lets the character through (the key is unknown)
+  for (const char* pattern : {"1a = \"C\"\n", "1=\"C\"\n", "-1.x = 'C'\n", "x = [\n  \"C\"]\n",
+                              "x = [1, \"C\"]\n", "x = {1=\"C\", 2='C'}\n", "[1.\"C\"]\n"}) {
+    const std::string text = replace_all(pattern, "C", utf8(0xE9));
+    const std::string e = config_error(text);
+    EXPECT_FALSE(refused_by_guard(e)) << text << " -> " << e;
   }
   // where toml++ does parse a string, with or without spaces around it: accepted
   slungload::io::ExperimentConfig c;
