@@ -1,10 +1,18 @@
 #include "reference_csv.hpp"
 
+#include <cmath>
 #include <fstream>
+#include <string>
 #include <istream>
 #include <vector>
 
 namespace slungload::io {
+
+namespace {
+constexpr double kMaxTime = 1e9;        // s, ~32 years
+constexpr double kMinStep = 1e-9;       // s, between consecutive knots
+constexpr double kMaxCoordinate = 1e9;  // m, |x|, |y|, |z|
+}  // namespace
 
 SplineReference read_reference_csv(std::istream& in, SplineEnd end) {
   const NumericTable table = read_numeric_table(in, 4);  // header, finite numbers, 4 columns
@@ -23,6 +31,22 @@ SplineReference read_reference_csv(std::istream& in, SplineEnd end) {
       throw CsvError("t must be strictly increasing (" + format_double(t[i], 17) +
                          " after " + format_double(t[i - 1], 17) + ")",
                      table.lines[i], 1);
+    // Bounds that keep the cubic spline finite everywhere (found by fuzz_reference_csv: a
+    // knot at t ~ 2.2e109 made a^3 in SplineReference::sample overflow to inf, then NaN). With
+    // them a knot acceleration is at most ~6 * 2e9 m / (1e-9 s)^2 and every term of sample()
+    // stays below ~1e50.
+    if (t[i] > kMaxTime)
+      throw CsvError("t must be at most 1e9 s (found " + format_double(t[i], 17) + ")",
+                     table.lines[i], 1);
+    if (i > 0 && t[i] - t[i - 1] < kMinStep)
+      throw CsvError("t steps must be at least 1e-9 s (" + format_double(t[i], 17) + " after " +
+                         format_double(t[i - 1], 17) + ")",
+                     table.lines[i], 1);
+    for (std::size_t j = 1; j <= 3; ++j)
+      if (std::abs(r[j]) > kMaxCoordinate)
+        throw CsvError(std::string(1, "xyz"[j - 1]) + " must be within +-1e9 m (found " +
+                           format_double(r[j], 17) + ")",
+                       table.lines[i], j + 1);
   }
   if (n < 2) throw CsvError("at least 2 rows needed", table.lines[0], 0);
   SplineReference s;

@@ -4,9 +4,11 @@
 
 #include <cstdio>
 #include <fstream>
+#include <sstream>
 #include <string>
 
 #include "config.hpp"
+#include "reference_csv.hpp"
 
 using slungload::io::ConfigError;
 using slungload::io::load_config;
@@ -285,6 +287,45 @@ TEST(FuzzRegression, HandMadeConfigRegressionInputs) {
     } catch (const ConfigError& e) {
       EXPECT_NE(std::string(e.what()).find(path + k.error), std::string::npos) << e.what();
     }
+  }
+}
+
+// fuzz_reference_csv (deadly signal: the target's finite-sample check): knots at t = 0 and
+// t ~ 2.2e109 s; a^3 in SplineReference::sample overflowed to inf (then NaN). The reader
+// now bounds t (<= 1e9 s), the knot spacing (>= 1e-9 s) and |x|, |y|, |z| (<= 1e9 m).
+TEST(FuzzRegression, ReferenceCsvBoundsKeepTheSplineFinite) {
+  const struct {
+    const char* file;
+    const char* error;
+    std::size_t line, column;
+  } cases[] = {
+      {"spline_overflow_t_2e109.csv", "t must be at most 1e9 s", 12, 1},
+      {"spline_overflow_tiny_step.csv", "t steps must be at least 1e-9 s", 3, 1},
+      {"spline_overflow_huge_y.csv", "y must be within +-1e9 m", 3, 3},
+  };
+  for (const auto& k : cases) {
+    const std::string path =
+        std::string(SLUNGLOAD_SOURCE_DIR) + "/test/fuzz/regressions/reference_csv/" + k.file;
+    ASSERT_FALSE(read_file(path).empty()) << path;
+    try {
+      (void)slungload::io::read_reference_csv_file(path);
+      ADD_FAILURE() << "accepted " << path;
+    } catch (const slungload::io::CsvError& e) {
+      EXPECT_NE(std::string(e.what()).find(k.error), std::string::npos) << e.what();
+      EXPECT_EQ(e.line(), k.line) << e.what();
+      EXPECT_EQ(e.column(), k.column) << e.what();
+    }
+  }
+  // the bounds themselves are accepted
+  std::istringstream ok("t,x,y,z\n0,-1e9,0,1e9\n1e-9,0,0,0\n1e9,1,2,3\n");
+  slungload::SplineReference r;
+  ASSERT_NO_THROW(r = slungload::io::read_reference_csv(ok));
+  slungload::PayloadSample smp;
+  for (const double t : {0.5e-9, 1.0, 5e8}) {
+    r.sample(t, smp);
+    EXPECT_TRUE(smp.position.allFinite() && smp.velocity.allFinite() &&
+                smp.acceleration.allFinite())
+        << t;
   }
 }
 
