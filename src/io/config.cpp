@@ -256,6 +256,12 @@ bool unsafe_for_toml33(char32_t c) {
          (c >= 0xFB26 && c <= 0xFEFE);
 }
 
+/// What is_non_ascii_horizontal_whitespace() answers true for (outside unsafe_for_toml33()).
+bool toml33_non_ascii_horizontal_whitespace(char32_t c) {
+  return c == 0xA0 || c == 0x1680 || c == 0x180E || (c >= 0x2000 && c <= 0x200B) ||
+         c == 0x202F || c == 0x205F || c == 0x2060 || c == 0x3000 || c == 0xFEFF;
+}
+
 /// The well-formed UTF-8 sequence at text[i] (RFC 3629 / Unicode table 3-7: no overlong
 /// form, no surrogate, nothing above U+10FFFF), as its code point and length; length 0 and
 /// a reason for anything else. toml++ refuses the same sequences; checking them here keeps the
@@ -365,7 +371,9 @@ void check_toml_characters(std::string_view text, const std::string& source) {
         fail(m.str());
       }
       escaped = false;
-      trimming = false;
+      // toml++ skips its non-ASCII horizontal whitespace too where a line-ending backslash
+      // trims, and goes on asking about the characters after it
+      trimming = trimming && toml33_non_ascii_horizontal_whitespace(c);
       bare_space = false;
       i += len - 1;
       continue;

@@ -155,7 +155,10 @@ TEST(FuzzRegression, Toml33EveryUnsafeRangeIsRefusedOutsideCommentsAndStrings) {
       for (const std::string& text :
            {u, "duration = " + u + "\n", "duration = 2.0" + u + "\n", "[params]\n" + u + " = 1\n",
             "[" + u + "]\n", "duration = 2.0 " + u + "\n", "x = [1, " + u + "]\n",
-            "x = \"\"\"a\\\n  " + u + "\"\"\"\n"}) {
+            "x = \"\"\"a\\\n  " + u + "\"\"\"\n",
+            // toml++ trims its non-ASCII whitespace after a line-ending backslash too
+            // (found by fuzz_config with a dictionary)
+            "x = \"\"\"a\\\n \uFEFF\n\u00A0" + u + "\"\"\"\n"}) {
         const std::string e = config_error(text);
         EXPECT_TRUE(refused_by_guard(e)) << hex(c) << " in [" << text << "] -> " << e;
         EXPECT_NE(e.find("the character " + hex(c) + " "), std::string::npos) << e;
@@ -264,7 +267,7 @@ TEST(FuzzRegression, MalformedUtf8IsAConfigError) {
   EXPECT_DOUBLE_EQ(c.duration, 4.0);
 }
 
-// The hand-made inputs of test/fuzz/regressions/config/ (replayed by fuzz_replay_config and
+// The other inputs of test/fuzz/regressions/config/ (replayed by fuzz_replay_config and
 // seeded into scripts/fuzz.sh's corpus), each with the error and place it must give.
 TEST(FuzzRegression, HandMadeConfigRegressionInputs) {
   const struct {
@@ -276,6 +279,7 @@ TEST(FuzzRegression, HandMadeConfigRegressionInputs) {
       {"toml33_unreachable_U+2C5E.toml", ":1:15: the character U+2C5E "},
       {"toml33_unreachable_U+FB26.toml", ":2:14: the character U+FB26 "},
       {"invalid_utf8_overlong_U+00A1.toml", ":1:11: invalid UTF-8 (overlong encoding, byte 0xE0)"},
+      {"toml33_unreachable_trimmed_after_U+FEFF_U+FB26.toml", ":128:1: the character U+FB26 "},
   };
   for (const auto& k : cases) {
     const std::string path =
