@@ -136,6 +136,48 @@ TEST(Linearization, DiscreteJacobiansMatchCentralDifferencesOfStep) {
   }
 }
 
+// The RK4 Jacobian (the chain rule through the four stages, discrete.hpp) against forward-mode
+// autodiff through rk4_step itself (34 directions: x and u): two independent derivations of
+// the same derivative, equal to rounding. Tolerance 1e-12 (1 + |A|_inf): the chain rule sums
+// ~100 products per entry, each with relative error ~eps.
+TEST(Linearization, Rk4ChainRuleEqualsAutodiffThroughTheStages) {
+  const Params p;
+  for (const double dt : {kDt, 0.02}) {
+    const SlungLoadDiscrete model(p, dt, DiscreteMethod::kRk4);
+    for (const Point& pt : test_points(p)) {
+      VectorX xn;
+      MatrixXX A;
+      MatrixXU B;
+      model.linearize(pt.x, pt.u, xn, A, B);
+      VecX<AutoDiffXU> xa, ya;
+      VecU<AutoDiffXU> ua;
+      for (int i = 0; i < kNx; ++i) {
+        xa(i).value() = pt.x(i);
+        xa(i).derivatives() = AutoDiffXU::DerType::Unit(i);
+      }
+      for (int j = 0; j < kNu; ++j) {
+        ua(j).value() = pt.u(j);
+        ua(j).derivatives() = AutoDiffXU::DerType::Unit(kNx + j);
+      }
+      rk4_step<AutoDiffXU>(p, xa, ua, AutoDiffXU(dt), ya);
+      MatrixXX Aad;
+      MatrixXU Bad;
+      VectorX xad;
+      for (int i = 0; i < kNx; ++i) {
+        xad(i) = ya(i).value();
+        Aad.row(i) = ya(i).derivatives().head<kNx>().transpose();
+        Bad.row(i) = ya(i).derivatives().tail<kNu>().transpose();
+      }
+      const double ea = (A - Aad).lpNorm<Eigen::Infinity>();
+      const double eb = (B - Bad).lpNorm<Eigen::Infinity>();
+      std::printf("rk4 dt %.3f %-13s: |A - A_ad| %.2e, |B - B_ad| %.2e\n", dt, pt.name, ea, eb);
+      EXPECT_LE(ea, 1e-12 * (1.0 + Aad.lpNorm<Eigen::Infinity>())) << pt.name;
+      EXPECT_LE(eb, 1e-12 * (1.0 + Bad.lpNorm<Eigen::Infinity>())) << pt.name;
+      EXPECT_LE((xn - xad).lpNorm<Eigen::Infinity>(), 1e-13 * (1.0 + xad.lpNorm<Eigen::Infinity>()));
+    }
+  }
+}
+
 // Exact zero-order hold of the continuous linearisation: exp([[A_c, B_c], [0, 0]] dt).
 void zero_order_hold(const MatrixXX& Ac, const MatrixXU& Bc, double dt, MatrixXX& Ad,
                      MatrixXU& Bd) {

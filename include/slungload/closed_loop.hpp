@@ -125,11 +125,14 @@ inline int closed_loop_steps(const ClosedLoopOptions& o) noexcept {
 }
 
 /// Rope tensions at (x, u) with the model of p (model.hpp).
-inline Eigen::Vector2d tensions_at(const Params& p, const VectorX& x, const VectorU& u) noexcept {
-  VectorQ q, qd, qdd;
-  split_state<VectorX, double>(x, q, qd);
-  Eigen::Vector2d T;
-  accelerations_and_tensions<double>(p, q, qd, u, qdd, T);
+/// (A template on the scalar, deduced, so that only the units that call it compile the model.)
+template <typename S>
+inline Eigen::Matrix<S, 2, 1> tensions_at(const Params& p, const VecX<S>& x,
+                                          const VecU<S>& u) noexcept {
+  VecQ<S> q, qd, qdd;
+  split_state<VecX<S>, S>(x, q, qd);
+  Eigen::Matrix<S, 2, 1> T;
+  accelerations_and_tensions<S>(p, q, qd, u, qdd, T);
   return T;
 }
 

@@ -8,7 +8,7 @@
 // SlungLoadDiscrete implements it for the slung-load model at a fixed period dt with the
 // input held over the period (zero-order hold). A and B are the EXACT derivatives of step()
 // (the closed-form acceleration Jacobian of model_jacobian.hpp, then the chain rule of the
-// step; RK4: forward-mode autodiff through the four stages), so the LQR
+// step, through the four stages for RK4), so the LQR
 // (at the trim) and the iLQR (along a trajectory) linearise the very discrete dynamics the
 // iLQR rolls out. This is the only place where continuous time becomes discrete time.
 //
@@ -17,11 +17,19 @@
 //       Jacobian from one continuous Jacobian:  with Aq = dqdd/dq, Av = dqdd/dqd, Bu = dqdd/du
 //         dqd+/dq = h Aq,        dqd+/dqd = I + h Av,      dqd+/du = h Bu
 //         dq+/dq  = I + h^2 Aq,  dq+/dqd  = h (I + h Av),  dq+/du  = h^2 Bu
-//   kRk4:  classical RK4, Jacobian by autodiff through the four stages (about 4x the cost).
+//   kRk4:  classical RK4, Jacobian by the chain rule through the four stages, with the
+//       continuous Jacobians A_i = dF/dx, B_i = dF/du at the stage points x_i:
+//         K1 = [A1 | B1]
+//         K2 = A2 ([I | 0] + h/2 K1) + [0 | B2]
+//         K3 = A3 ([I | 0] + h/2 K2) + [0 | B3]
+//         K4 = A4 ([I | 0] + h   K3) + [0 | B4]
+//         [A | B] = [I | 0] + h/6 (K1 + 2 K2 + 2 K3 + K4)
+//       (K_i = dk_i/d(x, u)). Four model Jacobians and three 26 x 34 products per step; the
+//       test compares it with forward-mode autodiff through rk4_step.
 // The continuous Jacobians use the model's translation invariance: qdd does not depend on
 // xi_P or xi_P_dot (their columns are exactly zero): 13 x 28 entries (model_jacobian.hpp).
 #include <Eigen/Core>
-#include <unsupported/Eigen/AutoDiff>
+#include <unsupported/Eigen/AutoDiff>  // acceleration_jacobian_autodiff (the oracle)
 
 #include "slungload/model.hpp"
 #include "slungload/model_jacobian.hpp"
@@ -33,34 +41,44 @@ template <typename S>
 using AutoDiffXUT = Eigen::AutoDiffScalar<Eigen::Matrix<S, kNx + kNu, 1>>;
 using AutoDiffXU = AutoDiffXUT<double>;
 
-using AutoDiffAccel = Eigen::AutoDiffScalar<Eigen::Matrix<double, kNumAccelInputs, 1>>;
+template <typename S>
+using AutoDiffAccelT = Eigen::AutoDiffScalar<Eigen::Matrix<S, kNumAccelInputs, 1>>;
+using AutoDiffAccel = AutoDiffAccelT<double>;
 
-using MatrixQQ = Eigen::Matrix<double, kNq, kNq>;
-using MatrixQU = Eigen::Matrix<double, kNq, kNu>;
+template <typename S> using MatQQ = Eigen::Matrix<S, kNq, kNq>;
+template <typename S> using MatQU = Eigen::Matrix<S, kNq, kNu>;
+using MatrixQQ = MatQQ<double>;
+using MatrixQU = MatQU<double>;
+
+// The free functions below are templates on the scalar (deduced from the arguments) even
+// where only double is used: a non-template inline function is compiled, with everything it
+// instantiates, in every translation unit that includes this header.
 
 /// The acceleration Jacobian of model_jacobian.hpp by forward-mode autodiff (28 directions
 /// through accelerations()): the independent oracle of the closed form, about 10x its cost.
-inline void acceleration_jacobian_autodiff(const Params& p, const VectorQ& q, const VectorQ& qd,
-                                           const VectorU& u, VectorQ& qdd,
-                                           AccelJacobian<double>& J) {
-  VecQ<AutoDiffAccel> qa, qda, qdda;
-  VecU<AutoDiffAccel> ua;
+template <typename S>
+inline void acceleration_jacobian_autodiff(const Params& p, const VecQ<S>& q, const VecQ<S>& qd,
+                                           const VecU<S>& u, VecQ<S>& qdd,
+                                           AccelJacobian<S>& J) {
+  using AD = AutoDiffAccelT<S>;
+  VecQ<AD> qa, qda, qdda;
+  VecU<AD> ua;
   for (int i = 0; i < kNq; ++i) {
     qa(i).value() = q(i);
     qa(i).derivatives().setZero();
     qda(i).value() = qd(i);
     qda(i).derivatives().setZero();
     if (i >= 3) {
-      qa(i).derivatives()(jac_q(i)) = 1.0;
-      qda(i).derivatives()(jac_qd(i)) = 1.0;
+      qa(i).derivatives()(jac_q(i)) = S(1);
+      qda(i).derivatives()(jac_qd(i)) = S(1);
     }
   }
   for (int j = 0; j < kNu; ++j) {
     ua(j).value() = u(j);
     ua(j).derivatives().setZero();
-    ua(j).derivatives()(jac_u(j)) = 1.0;
+    ua(j).derivatives()(jac_u(j)) = S(1);
   }
-  accelerations<AutoDiffAccel>(p, qa, qda, ua, qdda);
+  accelerations<AD>(p, qa, qda, ua, qdda);
   for (int i = 0; i < kNq; ++i) {
     qdd(i) = qdda(i).value();
     J.row(i) = qdda(i).derivatives().transpose();
@@ -69,36 +87,39 @@ inline void acceleration_jacobian_autodiff(const Params& p, const VectorQ& q, co
 
 /// qdd(q, qd, u) and its exact partial derivatives Aq = dqdd/dq, Av = dqdd/dqd, Bu = dqdd/du
 /// (the closed form of model_jacobian.hpp spread into square blocks).
-inline void acceleration_jacobians(const Params& p, const VectorQ& q, const VectorQ& qd,
-                                   const VectorU& u, VectorQ& qdd, MatrixQQ& Aq, MatrixQQ& Av,
-                                   MatrixQU& Bu) {
-  AccelJacobian<double> J;
-  acceleration_jacobian<double>(p, q, qd, u, qdd, J);
-  Aq.leftCols<3>().setZero();
-  Av.leftCols<3>().setZero();
-  Aq.rightCols<kNq - 3>() = J.leftCols<kNq - 3>();
-  Av.rightCols<kNq - 3>() = J.middleCols<kNq - 3>(kNq - 3);
-  Bu = J.rightCols<kNu>();
+template <typename S>
+inline void acceleration_jacobians(const Params& p, const VecQ<S>& q, const VecQ<S>& qd,
+                                   const VecU<S>& u, VecQ<S>& qdd, MatQQ<S>& Aq, MatQQ<S>& Av,
+                                   MatQU<S>& Bu) {
+  AccelJacobian<S> J;
+  acceleration_jacobian<S>(p, q, qd, u, qdd, J);
+  Aq.template leftCols<3>().setZero();
+  Av.template leftCols<3>().setZero();
+  Aq.template rightCols<kNq - 3>() = J.template leftCols<kNq - 3>();
+  Av.template rightCols<kNq - 3>() = J.template middleCols<kNq - 3>(kNq - 3);
+  Bu = J.template rightCols<kNu>();
 }
 
-/// xdot = F(x, u) in double.
-inline void vector_field(const Params& p, const VectorX& x, const VectorU& u, VectorX& xdot) {
-  dynamics<double>(p, x, u, xdot);
+/// xdot = F(x, u).
+template <typename S>
+inline void vector_field(const Params& p, const VecX<S>& x, const VecU<S>& u, VecX<S>& xdot) {
+  dynamics<S>(p, x, u, xdot);
 }
 
 /// Exact continuous Jacobians A_c = dF/dx (26x26), B_c = dF/du (26x8); also returns F.
-inline void continuous_jacobians(const Params& p, const VectorX& x, const VectorU& u,
-                                 VectorX& xdot, MatrixXX& A, MatrixXU& B) {
-  VectorQ q, qd, qdd;
-  split_state<VectorX, double>(x, q, qd);
-  MatrixQQ Aq, Av;
-  MatrixQU Bu;
-  acceleration_jacobians(p, q, qd, u, qdd, Aq, Av, Bu);
-  join_state<double>(qd, qdd, xdot);
+template <typename S>
+inline void continuous_jacobians(const Params& p, const VecX<S>& x, const VecU<S>& u,
+                                 VecX<S>& xdot, MatXX<S>& A, MatXU<S>& B) {
+  VecQ<S> q, qd, qdd;
+  split_state<VecX<S>, S>(x, q, qd);
+  MatQQ<S> Aq, Av;
+  MatQU<S> Bu;
+  acceleration_jacobians<S>(p, q, qd, u, qdd, Aq, Av, Bu);
+  join_state<S>(qd, qdd, xdot);
   A.setZero();
   B.setZero();
   for (int i = 0; i < kNq; ++i) {
-    A(x_pos(i), x_vel(i)) = 1.0;
+    A(x_pos(i), x_vel(i)) = S(1);
     for (int j = 0; j < kNq; ++j) {
       A(x_vel(i), x_pos(j)) = Aq(i, j);
       A(x_vel(i), x_vel(j)) = Av(i, j);
@@ -324,28 +345,40 @@ class BasicSlungLoadDiscrete {
   }
 
  private:
-  using AutoDiff = AutoDiffXUT<S>;
+  /// RK4 step and its Jacobian by the chain rule through the stages (see the top). The
+  /// stages are those of rk4_step(), operation for operation, so x_next equals step()'s.
   void linearize_rk4(const StateVec& x, const InputVec& u, StateVec& x_next, StateMat& A,
                      InputMat& B) const {
-    VecX<AutoDiff> xa, ya;
-    VecU<AutoDiff> ua;
-    for (int i = 0; i < kNx; ++i) {
-      xa(i).value() = x(i);
-      xa(i).derivatives().setZero();
-      xa(i).derivatives()(i) = S(1);
-    }
-    for (int j = 0; j < kNu; ++j) {
-      ua(j).value() = u(j);
-      ua(j).derivatives().setZero();
-      ua(j).derivatives()(kNx + j) = S(1);
-    }
-    const AutoDiff h(static_cast<S>(dt_));  // a constant: zero derivatives
-    rk4_step<AutoDiff>(params_, xa, ua, h, ya);
-    for (int i = 0; i < kNx; ++i) {
-      x_next(i) = ya(i).value();
-      A.row(i) = ya(i).derivatives().template head<kNx>().transpose();
-      B.row(i) = ya(i).derivatives().template tail<kNu>().transpose();
-    }
+    constexpr int n = kNx, m = kNu;
+    using Sens = Eigen::Matrix<S, n, n + m>;  // dk_i/d(x, u)
+    const S dt = static_cast<S>(dt_);
+    const S h2 = dt * S(0.5);
+    StateVec k1, k2, k3, k4, xs;
+    StateMat Ai;
+    InputMat Bi;
+    Sens K1, K2, K3, K4, D;  // D = d(stage point)/d(x, u)
+    continuous_jacobians<S>(params_, x, u, k1, Ai, Bi);
+    dynamics<S>(params_, x, u, k1);  // the value exactly as rk4_step computes it
+    K1.template leftCols<n>() = Ai;
+    K1.template rightCols<m>() = Bi;
+    const auto next_stage = [&](const StateVec& k_prev, const Sens& K_prev, const S& c,
+                                StateVec& k, Sens& K) {
+      xs = x + c * k_prev;
+      D = c * K_prev;
+      D.template leftCols<n>().diagonal().array() += S(1);
+      continuous_jacobians<S>(params_, xs, u, k, Ai, Bi);
+      dynamics<S>(params_, xs, u, k);
+      K.noalias() = Ai * D;
+      K.template rightCols<m>() += Bi;
+    };
+    next_stage(k1, K1, h2, k2, K2);
+    next_stage(k2, K2, h2, k3, K3);
+    next_stage(k3, K3, dt, k4, K4);
+    x_next = x + (dt / S(6)) * (k1 + S(2) * k2 + S(2) * k3 + k4);
+    D = (dt / S(6)) * (K1 + S(2) * K2 + S(2) * K3 + K4);
+    A = D.template leftCols<n>();
+    A.diagonal().array() += S(1);
+    B = D.template rightCols<m>();
   }
 
   Params params_;

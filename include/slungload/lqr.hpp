@@ -172,23 +172,29 @@ class Lqr {
 using SlungLoadLqr = Lqr<kNx, kNu, double>;
 using SlungLoadDareSolver = DareSolver<kNx, kNu, double>;
 
-/// Slung-load LQR with weight matrices; rotor bounds from model.params().
-inline DareStatus design_lqr(SlungLoadLqr& lqr, const SlungLoadDiscrete& model,
-                             const VectorX& x_trim, const VectorU& u_trim, const MatrixXX& Q,
-                             const Eigen::Matrix<double, kNu, kNu>& R,
-                             SlungLoadDareSolver& solver) noexcept {
+/// Slung-load LQR with weight matrices; rotor bounds from model.params(). (Templates on the
+/// scalar, deduced: a non-template inline function would be compiled, with the whole DARE it
+/// instantiates, in every translation unit that includes this header.)
+template <typename S>
+inline DareStatus design_lqr(Lqr<kNx, kNu, S>& lqr, const BasicSlungLoadDiscrete<S>& model,
+                             const VecX<S>& x_trim, const VecU<S>& u_trim, const MatXX<S>& Q,
+                             const Eigen::Matrix<S, kNu, kNu>& R,
+                             DareSolver<kNx, kNu, S>& solver) noexcept {
   const Params& p = model.params();
-  lqr.set_input_bounds(VectorU::Constant(p.rotor_speed_min), VectorU::Constant(p.rotor_speed_max));
+  lqr.set_input_bounds(VecU<S>::Constant(static_cast<S>(p.rotor_speed_min)),
+                       VecU<S>::Constant(static_cast<S>(p.rotor_speed_max)));
   return lqr.design(model, x_trim, u_trim, Q, R, solver);
 }
 
 /// Slung-load LQR with TrackingWeights (Q = state_weight_matrix, R = input_weight_matrix).
-inline DareStatus design_lqr(SlungLoadLqr& lqr, const SlungLoadDiscrete& model,
-                             const VectorX& x_trim, const VectorU& u_trim,
-                             const TrackingWeights& w, SlungLoadDareSolver& solver) noexcept {
+template <typename S>
+inline DareStatus design_lqr(Lqr<kNx, kNu, S>& lqr, const BasicSlungLoadDiscrete<S>& model,
+                             const VecX<S>& x_trim, const VecU<S>& u_trim,
+                             const TrackingWeights& w, DareSolver<kNx, kNu, S>& solver) noexcept {
   if (invalid_weight(w) != nullptr) return DareStatus::kInvalidWeights;
-  return design_lqr(lqr, model, x_trim, u_trim, state_weight_matrix(w), input_weight_matrix(w),
-                    solver);
+  const MatXX<S> Q = state_weight_matrix(w).template cast<S>();
+  const Eigen::Matrix<S, kNu, kNu> R = input_weight_matrix(w).template cast<S>();
+  return design_lqr<S>(lqr, model, x_trim, u_trim, Q, R, solver);
 }
 
 }  // namespace slungload
