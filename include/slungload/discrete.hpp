@@ -135,6 +135,35 @@ inline void semi_implicit_euler_step(const Params& p, const VecX<S>& x, const Ve
   join_state<S>(q, qd, x_next);
 }
 
+/// RK4 with constant external forces `ext` (model.hpp ExternalForces, in the step's scalar).
+template <typename S>
+inline void rk4_step(const Params& p, const VecX<S>& x, const VecU<S>& u,
+                     const ExternalForces<S>& ext, const S& dt, VecX<S>& x_next) {
+  VecX<S> k1, k2, k3, k4, xs;
+  const S h2 = dt * S(0.5);
+  dynamics<S>(p, x, u, ext, k1);
+  xs = x + h2 * k1;
+  dynamics<S>(p, xs, u, ext, k2);
+  xs = x + h2 * k2;
+  dynamics<S>(p, xs, u, ext, k3);
+  xs = x + dt * k3;
+  dynamics<S>(p, xs, u, ext, k4);
+  x_next = x + (dt / S(6)) * (k1 + S(2) * k2 + S(2) * k3 + k4);
+}
+
+/// The semi-implicit Euler step with constant external forces `ext`.
+template <typename S>
+inline void semi_implicit_euler_step(const Params& p, const VecX<S>& x, const VecU<S>& u,
+                                     const ExternalForces<S>& ext, const S& dt,
+                                     VecX<S>& x_next) {
+  VecQ<S> q, qd, qdd;
+  split_state<VecX<S>, S>(x, q, qd);
+  accelerations<S>(p, q, qd, u, ext, qdd);
+  qd += dt * qdd;
+  q += dt * qd;
+  join_state<S>(q, qd, x_next);
+}
+
 enum class DiscreteMethod {
   kSemiImplicitEuler,  ///< one model Jacobian per linearisation (default)
   kRk4,                ///< classical RK4, four model evaluations per step
@@ -166,12 +195,36 @@ class BasicSlungLoadDiscrete {
   double dt() const { return dt_; }
   DiscreteMethod method() const { return method_; }
 
+  // ---- optional constant external forces (the MPC's disturbance estimate) ----------------
+  // Forces in the inertial frame on the payload and at each quadrotor's centre (model.hpp
+  // ExternalForces, entering by virtual work), held constant in Cartesian space over every
+  // step: step(), linearize() and the cache all use them, and the Jacobians stay exact
+  // (model_jacobian.hpp: a constant Cartesian force changes the Jacobian through the rope
+  // geometry, and the overload with ext takes that into account). Without a call, or after
+  // clear_external_forces(), the model is the nominal one bit for bit.
+  void set_external_forces(const ExternalForces<S>& ext) noexcept {
+    ext_ = ext;
+    has_ext_ = true;
+  }
+  void clear_external_forces() noexcept {
+    ext_ = ExternalForces<S>{};
+    has_ext_ = false;
+  }
+  bool has_external_forces() const noexcept { return has_ext_; }
+  const ExternalForces<S>& external_forces() const noexcept { return ext_; }
+
   void step(const StateVec& x, const InputVec& u, StateVec& x_next) const {
     const S h = static_cast<S>(dt_);
-    if (method_ == DiscreteMethod::kRk4)
-      rk4_step<S>(params_, x, u, h, x_next);
-    else
+    if (method_ == DiscreteMethod::kRk4) {
+      if (has_ext_)
+        rk4_step<S>(params_, x, u, ext_, h, x_next);
+      else
+        rk4_step<S>(params_, x, u, h, x_next);
+    } else if (has_ext_) {
+      semi_implicit_euler_step<S>(params_, x, u, ext_, h, x_next);
+    } else {
       semi_implicit_euler_step<S>(params_, x, u, h, x_next);
+    }
   }
 
   /// x_next and the exact Jacobians of step(): A = dx_next/dx, B = dx_next/du.
@@ -206,7 +259,10 @@ class BasicSlungLoadDiscrete {
     const S h = static_cast<S>(dt_);
     VecQ<S> q, qd, qdd;
     split_state<StateVec, S>(x, q, qd);
-    acceleration_jacobian<S>(params_, q, qd, u, qdd, c.J);
+    if (has_ext_)
+      acceleration_jacobian<S>(params_, q, qd, u, ext_, qdd, c.J);
+    else
+      acceleration_jacobian<S>(params_, q, qd, u, qdd, c.J);
     for (int i = 0; i < kNq; ++i) {
       const S qd_next = qd(i) + h * qdd(i);
       x_next(x_vel(i)) = qd_next;
@@ -340,7 +396,20 @@ class BasicSlungLoadDiscrete {
       ua(j).derivatives()(kNx + j) = S(1);
     }
     const AutoDiff h(static_cast<S>(dt_));  // a constant: zero derivatives
-    rk4_step<AutoDiff>(params_, xa, ua, h, ya);
+    if (has_ext_) {
+      ExternalForces<AutoDiff> ea;  // constants: zero derivatives
+      for (int i = 0; i < 3; ++i) {
+        ea.payload(i) = AutoDiff(ext_.payload(i));
+        for (int k = 0; k < kNumQuads; ++k) ea.quad[k](i) = AutoDiff(ext_.quad[k](i));
+      }
+      for (int i = 0; i < 3; ++i) {
+        ea.payload(i).derivatives().setZero();
+        for (int k = 0; k < kNumQuads; ++k) ea.quad[k](i).derivatives().setZero();
+      }
+      rk4_step<AutoDiff>(params_, xa, ua, ea, h, ya);
+    } else {
+      rk4_step<AutoDiff>(params_, xa, ua, h, ya);
+    }
     for (int i = 0; i < kNx; ++i) {
       x_next(i) = ya(i).value();
       A.row(i) = ya(i).derivatives().template head<kNx>().transpose();
@@ -351,6 +420,8 @@ class BasicSlungLoadDiscrete {
   Params params_;
   double dt_;
   DiscreteMethod method_;
+  ExternalForces<S> ext_{};
+  bool has_ext_ = false;
 };
 
 /// The double-precision model (the host's default) and the single-precision one (firmware).

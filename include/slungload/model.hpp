@@ -295,6 +295,23 @@ inline void accelerations_and_tensions(const Params& p, const VecQ<S>& q, const 
   rope_tensions<S>(p, t, qdd, T);
 }
 
+/// qddot(q, qdot, u) with external forces `ext` (the accelerations of
+/// accelerations_and_tensions above, without the tensions).
+template <typename S, typename DerivedU>
+inline void accelerations(const Params& p, const VecQ<S>& q, const VecQ<S>& qd,
+                          const Eigen::MatrixBase<DerivedU>& u, const ExternalForces<S>& ext,
+                          VecQ<S>& qdd) {
+  QuadTerms<S> t[kNumQuads];
+  for (int k = 0; k < kNumQuads; ++k) {
+    quad_terms<S>(p, q, qd, u, k, t[k]);
+    t[k].force += ext.quad[k];
+  }
+  VecQ<S> f;
+  forcing<S>(p, t, f);
+  f.template segment<3>(qi::kXP) += ext.payload;
+  accelerations<S>(p, t, f, qdd);
+}
+
 /// xdot = F(x, u) with external forces `ext` (eq. 9 order).
 template <typename S, typename DerivedX, typename DerivedU>
 inline void dynamics(const Params& p, const Eigen::MatrixBase<DerivedX>& x,

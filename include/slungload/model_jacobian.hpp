@@ -98,17 +98,54 @@ inline void rotor_wrench_partials(const Params& p, int k, const S& uj, int j, Ve
 
 }  // namespace detail
 
+namespace detail {
+template <typename S>
+inline void acceleration_jacobian_impl(const Params& p, const VecQ<S>& q, const VecQ<S>& qd,
+                                       const VecU<S>& u, const ExternalForces<S>* ext,
+                                       VecQ<S>& qdd, AccelJacobian<S>& J);
+}  // namespace detail
+
 /// qdd(q, qd, u) (bit for bit the value of accelerations()) and its closed-form Jacobian J
 /// (13 x 28, columns jac_q / jac_qd / jac_u; see the top of this file).
 template <typename S>
 inline void acceleration_jacobian(const Params& p, const VecQ<S>& q, const VecQ<S>& qd,
                                   const VecU<S>& u, VecQ<S>& qdd, AccelJacobian<S>& J) {
+  detail::acceleration_jacobian_impl<S>(p, q, qd, u, nullptr, qdd, J);
+}
+
+/// The same with constant Cartesian external forces `ext` (model.hpp ExternalForces; bit for
+/// bit the value of accelerations(p, q, qd, u, ext, qdd)). Still the EXACT Jacobian: a
+/// constant force does change it through the rope geometry (the quadrotor force enters by
+/// Q_a = L J_k(a)^T F_ext,k, and the payload force through S(a)^-1), and both are taken:
+///   - F_ext,k is added to the rotor force F_k in G_k (so T_k, e_k carry it, and every
+///     alpha/beta direction differentiates rho_k . G_k with it), but NOT to the chain rule
+///     dF_k/d eta = (dR/d eta) f_body, dF_k/du = R df_body/du (it does not rotate with the
+///     quadrotor nor depend on u);
+///   - F_ext,P joins the constant -m_P g E3 on the right of S xi_P_ddot = ..., which the
+///     directions already differentiate through xi_P_ddot (e_k = G_k - m_k xi_P_ddot).
+/// test_model_jacobian checks it against autodiff of accelerations() with ext.
+template <typename S>
+inline void acceleration_jacobian(const Params& p, const VecQ<S>& q, const VecQ<S>& qd,
+                                  const VecU<S>& u, const ExternalForces<S>& ext, VecQ<S>& qdd,
+                                  AccelJacobian<S>& J) {
+  detail::acceleration_jacobian_impl<S>(p, q, qd, u, &ext, qdd, J);
+}
+
+namespace detail {
+template <typename S>
+inline void acceleration_jacobian_impl(const Params& p, const VecQ<S>& q, const VecQ<S>& qd,
+                                       const VecU<S>& u, const ExternalForces<S>* ext,
+                                       VecQ<S>& qdd, AccelJacobian<S>& J) {
   using std::cos;
   using std::sin;
   QuadTerms<S> t[kNumQuads];
-  for (int k = 0; k < kNumQuads; ++k) quad_terms<S>(p, q, qd, u, k, t[k]);
+  for (int k = 0; k < kNumQuads; ++k) {
+    quad_terms<S>(p, q, qd, u, k, t[k]);
+    if (ext != nullptr) t[k].force += ext->quad[k];
+  }
   VecQ<S> f;
   forcing<S>(p, t, f);
+  if (ext != nullptr) f.template segment<3>(qi::kXP) += ext->payload;
   accelerations<S>(p, t, f, qdd);
   J.setZero();
 
@@ -182,7 +219,7 @@ inline void acceleration_jacobian(const Params& p, const VecQ<S>& q, const VecQ<
     rotor_wrench_body<S>(p, k, u, fb, tau_unused);
     Mat3<S> R_phi, R_theta, R_psi;
     const S cp = cos(q(ek + 2)), sp = sin(q(ek + 2));
-    detail::rotation_partials<S>(t[k].cphi, t[k].sphi, t[k].ctheta, t[k].stheta, cp, sp, R_phi,
+    rotation_partials<S>(t[k].cphi, t[k].sphi, t[k].ctheta, t[k].stheta, cp, sp, R_phi,
                                  R_theta, R_psi);
     Mat3<S> dF_deta;
     dF_deta.col(0) = R_phi * fb;
@@ -192,7 +229,7 @@ inline void acceleration_jacobian(const Params& p, const VecQ<S>& q, const VecQ<
     Eigen::Matrix<S, 3, kRotorsPerQuad> dF_du, dtau_du;
     for (int j = 0; j < kRotorsPerQuad; ++j) {
       Vec3<S> dfb, dtau;
-      detail::rotor_wrench_partials<S>(p, k, u(u_rotor(k, j)), j, dfb, dtau);
+      rotor_wrench_partials<S>(p, k, u(u_rotor(k, j)), j, dfb, dtau);
       dF_du.col(j) = t[k].R * dfb;
       dtau_du.col(j) = dtau;
     }
@@ -249,5 +286,6 @@ inline void acceleration_jacobian(const Params& p, const VecQ<S>& q, const VecQ<
     }
   }
 }
+}  // namespace detail
 
 }  // namespace slungload
