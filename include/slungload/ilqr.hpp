@@ -501,6 +501,9 @@ class Ilqr {
     clamp_input(u);
   }
   const Model& model() const { return model_; }
+  /// The model, to change what it may change between solves (the MPC's disturbance estimate:
+  /// BasicSlungLoadDiscrete::set_external_forces); not during a solve.
+  Model& mutable_model() noexcept { return model_; }
 
   /// Stage cost l_t(x, u) and terminal cost l_N(x) with the stored weights and references.
   Scalar stage_cost(int t, const StateVec& x, const InputVec& u) const {

@@ -44,15 +44,33 @@
 // (storage.hpp) nothing allocates at all: the plan and the solver's arrays are members.
 // The scalar is the model's (double or float); time, the reference and the trim used to build
 // the reference states are double (the reference is sampled in double, then rounded).
+//
+// Offset-free (estimate_disturbance, the default; models with set_external_forces, i.e. the
+// slung-load model): a near-constant force the nominal model lacks (steady wind drag, a mass
+// or thrust error) leaves a steady tracking error under a controller without integral
+// action. Every call with a usable measurement feeds it to the disturbance observer of
+// disturbance_observer.hpp (the residual of the measured velocity change against the
+// model's acceleration from the previous measurement and command, mapped to payload and
+// rope-perpendicular quadrotor forces, two low-pass stages of disturbance_time_constant / 2,
+// clamped to disturbance_max_force):
+//   d_hat(t) = estimate after the measurement x(t);  the model the replan solves on is
+//   x_{i+1} = f(x_i, u_i; d_hat(t))   (d_hat held constant over the horizon)
+// so the plan (and its feedback law) counters the estimated force; the reference states and
+// the input reference stay the nominal trim's. A rejected measurement restarts the residual
+// (the estimate is kept); a non-finite residual is rejected by the observer; reset() clears
+// the estimate. The observer costs one acceleration and one mass matrix per call.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstddef>
 #include <limits>
 #include <memory>
+#include <type_traits>
+#include <utility>
 #include <vector>
 
 #include "slungload/controller.hpp"
+#include "slungload/disturbance_observer.hpp"
 #include "slungload/ilqr.hpp"
 #include "slungload/lqr.hpp"
 #include "slungload/reference.hpp"
@@ -75,7 +93,26 @@ struct MpcOptions {
   /// Accept a replan that ends at its iteration budget without converging (kIterationLimit):
   /// the real-time iteration's normal case. false: only a converged replan is flown.
   bool accept_iteration_limit = true;
+  /// Offset-free MPC: estimate a constant external force (disturbance_observer.hpp) and plan
+  /// with it (models with set_external_forces; ignored for other models). See the top.
+  bool estimate_disturbance = true;
+  double disturbance_time_constant = 0.3;  ///< [s] tau of the observer's filter, > 0
+  double disturbance_max_force = 3.0;      ///< [N] bound on each estimated force, > 0
 };
+
+namespace detail {
+/// True for a model with set_external_forces(const ExternalForces<Scalar>&) and params().
+template <class M, class = void>
+struct HasExternalForces : std::false_type {};
+template <class M>
+struct HasExternalForces<
+    M, std::void_t<decltype(std::declval<M&>().set_external_forces(
+                       std::declval<const ExternalForces<typename M::Scalar>&>())),
+                   decltype(std::declval<M&>().clear_external_forces()),
+                   decltype(std::declval<const M&>().params())>> : std::true_type {};
+/// The observer slot of a model without external forces.
+struct NoDisturbanceObserver {};
+}  // namespace detail
 
 struct MpcStats {
   long calls = 0;
@@ -104,12 +141,18 @@ class Mpc {
   using GainMat = typename Solver::GainMat;
   using FallbackLqr = Lqr<Model::kStates, Model::kInputs, Scalar>;
   static constexpr int kMaxKnots = Solver::kMaxKnots;
+  /// Whether the model can take the disturbance estimate (MpcOptions::estimate_disturbance).
+  static constexpr bool kCanEstimateDisturbance = detail::HasExternalForces<Model>::value;
+  using Observer = std::conditional_t<kCanEstimateDisturbance, DisturbanceObserver<Scalar>,
+                                      detail::NoDisturbanceObserver>;
 
   /// All storage is allocated here (the solver's per-knot arrays and the plan buffer; with
   /// StaticStorage<K> nothing is: a horizon above K makes valid() false).
   Mpc(const Model& model, const MpcOptions& options,
       const IlqrOptions& ilqr = ilqr_options_for<Scalar>())
-      : options_(options), solver_(model, clamp_horizon(options.horizon)) {
+      : options_(options),
+        solver_(model, clamp_horizon(options.horizon)),
+        observer_(make_observer(model, options)) {
     IlqrOptions o = ilqr;
     o.max_iterations = options.iterations;
     o.refresh_gains = false;
@@ -119,6 +162,8 @@ class Mpc {
              (kMaxKnots == 0 || options.horizon <= kMaxKnots) && options.iterations >= 1 &&
              options.replan_period > 0.0 && options.control_dt > 0.0 &&
              std::isfinite(options.max_cost) && model.dt() > 0.0;
+    if constexpr (kCanEstimateDisturbance)
+      valid_ = valid_ && (!options.estimate_disturbance || observer_.valid());
     const int H = solver_.horizon();
     px_.assign(static_cast<std::size_t>(H + 1), StateVec::Zero());
     pu_.assign(static_cast<std::size_t>(H), InputVec::Zero());
@@ -176,11 +221,28 @@ class Mpc {
     calls_since_replan_ = 0;
     stats_ = MpcStats{};
     solver_.set_controls(u_trim_);
+    if constexpr (kCanEstimateDisturbance) {
+      observer_.reset();
+      solver_.mutable_model().clear_external_forces();
+    }
   }
 
   // ---- the controller interface -------------------------------------------------------------
-  ControlStatus control(double t, const StateVec& x, const StateVec& /*x_ref*/,
+  ControlStatus control(double t, const StateVec& x, const StateVec& x_ref,
                         InputVec& u) noexcept {
+    const ControlStatus s = control_step(t, x, x_ref, u);
+    if constexpr (kCanEstimateDisturbance)
+      if (options_.estimate_disturbance) observer_.set_command(u);
+    return s;
+  }
+
+  // ---- results --------------------------------------------------------------------------------
+  /// The disturbance estimate the last replan used (zero without estimation).
+  const Observer& disturbance_observer() const noexcept { return observer_; }
+
+ private:
+  ControlStatus control_step(double t, const StateVec& x, const StateVec& /*x_ref*/,
+                             InputVec& u) noexcept {
     ++stats_.calls;
     if (!valid_ || reference_ == nullptr) {
       u = u_trim_;
@@ -189,6 +251,16 @@ class Mpc {
     }
     const MeasurementVerdict verdict = check_.check(x);
     const bool usable = verdict.ok() && std::isfinite(t);
+    if constexpr (kCanEstimateDisturbance) {
+      if (options_.estimate_disturbance) {
+        if (usable) {
+          observer_.update(t, x);
+          solver_.mutable_model().set_external_forces(observer_.estimate());
+        } else {
+          observer_.restart();
+        }
+      }
+    }
     const bool due = stats_.replans == 0 || calls_since_replan_ >= replan_every_;
     if (usable && due) replan(t, x);
     ++calls_since_replan_;
@@ -205,7 +277,8 @@ class Mpc {
     return count(lqr_or_trim(t, x, u));
   }
 
-  // ---- results --------------------------------------------------------------------------------
+
+ public:
   const MpcStats& stats() const noexcept { return stats_; }
   const MpcOptions& options() const noexcept { return options_; }
   bool has_plan() const noexcept { return have_plan_; }
@@ -224,6 +297,19 @@ class Mpc {
   }
 
  private:
+  static Observer make_observer(const Model& model, const MpcOptions& o) {
+    if constexpr (kCanEstimateDisturbance) {
+      DisturbanceObserverOptions d;
+      d.time_constant = o.disturbance_time_constant;
+      d.max_force = o.disturbance_max_force;
+      return Observer(model.params(), d);
+    } else {
+      (void)model;
+      (void)o;
+      return Observer{};
+    }
+  }
+
   static int clamp_horizon(int h) noexcept {
     if (h < 1) return 1;
     return kMaxKnots > 0 && h > kMaxKnots ? kMaxKnots : h;
@@ -382,6 +468,7 @@ class Mpc {
 
   MpcOptions options_;
   Solver solver_;
+  Observer observer_;
   bool valid_ = false;
   const PayloadReference* reference_ = nullptr;
   const FallbackLqr* fallback_ = nullptr;

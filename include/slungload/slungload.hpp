@@ -21,6 +21,7 @@
 #include "slungload/hover.hpp"
 #include "slungload/discrete_plant.hpp"
 #include "slungload/reference_paths.hpp"
+#include "slungload/disturbance_observer.hpp"
 #include "slungload/mpc.hpp"
 #include "slungload/ilqr_warm_start.hpp"
 #include "slungload/storage.hpp"
