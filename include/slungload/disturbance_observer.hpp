@@ -45,7 +45,7 @@
 namespace slungload {
 
 struct DisturbanceObserverOptions {
-  double time_constant = 0.3;  ///< tau [s]: two cascaded low-passes of tau/2 each, > 0
+  double time_constant = 0.04;  ///< tau [s]: two cascaded low-passes of tau/2 each, > 0
   double max_force = 3.0;      ///< [N] bound on |F_P|, |F_1|, |F_2| of the estimate, > 0
   double max_interval = 0.05;  ///< [s] a longer gap between measurements restarts the residual
 };

@@ -96,7 +96,13 @@ struct MpcOptions {
   /// Offset-free MPC: estimate a constant external force (disturbance_observer.hpp) and plan
   /// with it (models with set_external_forces; ignored for other models). See the top.
   bool estimate_disturbance = true;
-  double disturbance_time_constant = 0.3;  ///< [s] tau of the observer's filter, > 0
+  /// [s] tau of the observer's filter, > 0. Fast on purpose: in the campaign the force the
+  /// model lacks is mostly the drag of the flight itself (c |w - v| (w - v) at 5 m/s), which
+  /// turns with the figure-eight; the estimate is a constant over the horizon but refreshed
+  /// every replan. Replays of the figure-eight runs that failed without it (README): tau 2 s
+  /// and 1 s made the first four worse, 0.3 s was mixed (3 of 7 still failed, one singular),
+  /// 0.1 s and 0.04 s better (0.04 s: 6 of the first 7 passed, rms 0.069-0.137 m).
+  double disturbance_time_constant = 0.04;
   double disturbance_max_force = 3.0;      ///< [N] bound on each estimated force, > 0
 };
 
