@@ -142,38 +142,59 @@ TEST(Linearization, DiscreteJacobiansMatchCentralDifferencesOfStep) {
 // ~100 products per entry, each with relative error ~eps.
 TEST(Linearization, Rk4ChainRuleEqualsAutodiffThroughTheStages) {
   const Params p;
-  for (const double dt : {kDt, 0.02}) {
-    const SlungLoadDiscrete model(p, dt, DiscreteMethod::kRk4);
-    for (const Point& pt : test_points(p)) {
-      VectorX xn;
-      MatrixXX A;
-      MatrixXU B;
-      model.linearize(pt.x, pt.u, xn, A, B);
-      VecX<AutoDiffXU> xa, ya;
-      VecU<AutoDiffXU> ua;
-      for (int i = 0; i < kNx; ++i) {
-        xa(i).value() = pt.x(i);
-        xa(i).derivatives() = AutoDiffXU::DerType::Unit(i);
+  ExternalForces<double> ext;  // a wind-like load: 0.4 N on the payload, 0.6 N per quadrotor
+  ext.payload << 0.3, -0.2, 0.1;
+  ext.quad[0] << 0.5, 0.2, -0.1;
+  ext.quad[1] << -0.4, 0.3, 0.2;
+  for (const bool with_ext : {false, true}) {
+    for (const double dt : {kDt, 0.02}) {
+      SlungLoadDiscrete model(p, dt, DiscreteMethod::kRk4);
+      if (with_ext) model.set_external_forces(ext);
+      for (const Point& pt : test_points(p)) {
+        VectorX xn;
+        MatrixXX A;
+        MatrixXU B;
+        model.linearize(pt.x, pt.u, xn, A, B);
+        VecX<AutoDiffXU> xa, ya;
+        VecU<AutoDiffXU> ua;
+        for (int i = 0; i < kNx; ++i) {
+          xa(i).value() = pt.x(i);
+          xa(i).derivatives() = AutoDiffXU::DerType::Unit(i);
+        }
+        for (int j = 0; j < kNu; ++j) {
+          ua(j).value() = pt.u(j);
+          ua(j).derivatives() = AutoDiffXU::DerType::Unit(kNx + j);
+        }
+        if (with_ext) {
+          ExternalForces<AutoDiffXU> ea;  // constants: zero derivatives
+          for (int i = 0; i < 3; ++i) {
+            ea.payload(i) = AutoDiffXU(ext.payload(i));
+            for (int k = 0; k < kNumQuads; ++k) ea.quad[k](i) = AutoDiffXU(ext.quad[k](i));
+          }
+          rk4_step<AutoDiffXU>(p, xa, ua, ea, AutoDiffXU(dt), ya);
+        } else {
+          rk4_step<AutoDiffXU>(p, xa, ua, AutoDiffXU(dt), ya);
+        }
+        MatrixXX Aad;
+        MatrixXU Bad;
+        VectorX xad;
+        for (int i = 0; i < kNx; ++i) {
+          xad(i) = ya(i).value();
+          Aad.row(i) = ya(i).derivatives().head<kNx>().transpose();
+          Bad.row(i) = ya(i).derivatives().tail<kNu>().transpose();
+        }
+        const double ea_ = (A - Aad).lpNorm<Eigen::Infinity>();
+        const double eb_ = (B - Bad).lpNorm<Eigen::Infinity>();
+        std::printf("rk4 %s dt %.3f %-13s: |A - A_ad| %.2e, |B - B_ad| %.2e\n",
+                    with_ext ? "ext" : "nominal", dt, pt.name, ea_, eb_);
+        EXPECT_LE(ea_, 1e-12 * (1.0 + Aad.lpNorm<Eigen::Infinity>())) << pt.name;
+        EXPECT_LE(eb_, 1e-12 * (1.0 + Bad.lpNorm<Eigen::Infinity>())) << pt.name;
+        EXPECT_LE((xn - xad).lpNorm<Eigen::Infinity>(),
+                  1e-13 * (1.0 + xad.lpNorm<Eigen::Infinity>()));
+        VectorX xs;
+        model.step(pt.x, pt.u, xs);
+        EXPECT_EQ((xn - xs).lpNorm<Eigen::Infinity>(), 0.0) << "linearize's x_next is step()'s";
       }
-      for (int j = 0; j < kNu; ++j) {
-        ua(j).value() = pt.u(j);
-        ua(j).derivatives() = AutoDiffXU::DerType::Unit(kNx + j);
-      }
-      rk4_step<AutoDiffXU>(p, xa, ua, AutoDiffXU(dt), ya);
-      MatrixXX Aad;
-      MatrixXU Bad;
-      VectorX xad;
-      for (int i = 0; i < kNx; ++i) {
-        xad(i) = ya(i).value();
-        Aad.row(i) = ya(i).derivatives().head<kNx>().transpose();
-        Bad.row(i) = ya(i).derivatives().tail<kNu>().transpose();
-      }
-      const double ea = (A - Aad).lpNorm<Eigen::Infinity>();
-      const double eb = (B - Bad).lpNorm<Eigen::Infinity>();
-      std::printf("rk4 dt %.3f %-13s: |A - A_ad| %.2e, |B - B_ad| %.2e\n", dt, pt.name, ea, eb);
-      EXPECT_LE(ea, 1e-12 * (1.0 + Aad.lpNorm<Eigen::Infinity>())) << pt.name;
-      EXPECT_LE(eb, 1e-12 * (1.0 + Bad.lpNorm<Eigen::Infinity>())) << pt.name;
-      EXPECT_LE((xn - xad).lpNorm<Eigen::Infinity>(), 1e-13 * (1.0 + xad.lpNorm<Eigen::Infinity>()));
     }
   }
 }

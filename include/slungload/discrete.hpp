@@ -106,26 +106,32 @@ inline void vector_field(const Params& p, const VecX<S>& x, const VecU<S>& u, Ve
   dynamics<S>(p, x, u, xdot);
 }
 
+/// A_c = dF/dx (26x26), B_c = dF/du (26x8) from the acceleration Jacobian J (13 x 28):
+///   d(q)'/d(qd) = I,  d(qd)'/dq = Aq,  d(qd)'/d(qd) = Av,  d(qd)'/du = Bu.
+template <typename S>
+inline void continuous_jacobians_from(const AccelJacobian<S>& J, MatXX<S>& A, MatXU<S>& B) {
+  A.setZero();
+  B.setZero();
+  for (int i = 0; i < kNq; ++i) {
+    A(x_pos(i), x_vel(i)) = S(1);
+    for (int j = 3; j < kNq; ++j) {  // the xi_P columns are zero (translation invariance)
+      A(x_vel(i), x_pos(j)) = J(i, jac_q(j));
+      A(x_vel(i), x_vel(j)) = J(i, jac_qd(j));
+    }
+    for (int j = 0; j < kNu; ++j) B(x_vel(i), j) = J(i, jac_u(j));
+  }
+}
+
 /// Exact continuous Jacobians A_c = dF/dx (26x26), B_c = dF/du (26x8); also returns F.
 template <typename S>
 inline void continuous_jacobians(const Params& p, const VecX<S>& x, const VecU<S>& u,
                                  VecX<S>& xdot, MatXX<S>& A, MatXU<S>& B) {
   VecQ<S> q, qd, qdd;
   split_state<VecX<S>, S>(x, q, qd);
-  MatQQ<S> Aq, Av;
-  MatQU<S> Bu;
-  acceleration_jacobians<S>(p, q, qd, u, qdd, Aq, Av, Bu);
+  AccelJacobian<S> J;
+  acceleration_jacobian<S>(p, q, qd, u, qdd, J);
   join_state<S>(qd, qdd, xdot);
-  A.setZero();
-  B.setZero();
-  for (int i = 0; i < kNq; ++i) {
-    A(x_pos(i), x_vel(i)) = S(1);
-    for (int j = 0; j < kNq; ++j) {
-      A(x_vel(i), x_pos(j)) = Aq(i, j);
-      A(x_vel(i), x_vel(j)) = Av(i, j);
-    }
-    B.row(x_vel(i)) = Bu.row(i);
-  }
+  continuous_jacobians_from<S>(J, A, B);
 }
 
 /// One classical RK4 step of length dt with u held:  x+ = x + dt/6 (k1 + 2 k2 + 2 k3 + k4).
@@ -151,6 +157,35 @@ inline void semi_implicit_euler_step(const Params& p, const VecX<S>& x, const Ve
   VecQ<S> q, qd, qdd;
   split_state<VecX<S>, S>(x, q, qd);
   accelerations<S>(p, q, qd, u, qdd);
+  qd += dt * qdd;
+  q += dt * qd;
+  join_state<S>(q, qd, x_next);
+}
+
+/// RK4 with constant external forces `ext` (model.hpp ExternalForces, in the step's scalar).
+template <typename S>
+inline void rk4_step(const Params& p, const VecX<S>& x, const VecU<S>& u,
+                     const ExternalForces<S>& ext, const S& dt, VecX<S>& x_next) {
+  VecX<S> k1, k2, k3, k4, xs;
+  const S h2 = dt * S(0.5);
+  dynamics<S>(p, x, u, ext, k1);
+  xs = x + h2 * k1;
+  dynamics<S>(p, xs, u, ext, k2);
+  xs = x + h2 * k2;
+  dynamics<S>(p, xs, u, ext, k3);
+  xs = x + dt * k3;
+  dynamics<S>(p, xs, u, ext, k4);
+  x_next = x + (dt / S(6)) * (k1 + S(2) * k2 + S(2) * k3 + k4);
+}
+
+/// The semi-implicit Euler step with constant external forces `ext`.
+template <typename S>
+inline void semi_implicit_euler_step(const Params& p, const VecX<S>& x, const VecU<S>& u,
+                                     const ExternalForces<S>& ext, const S& dt,
+                                     VecX<S>& x_next) {
+  VecQ<S> q, qd, qdd;
+  split_state<VecX<S>, S>(x, q, qd);
+  accelerations<S>(p, q, qd, u, ext, qdd);
   qd += dt * qdd;
   q += dt * qd;
   join_state<S>(q, qd, x_next);
@@ -187,12 +222,36 @@ class BasicSlungLoadDiscrete {
   double dt() const { return dt_; }
   DiscreteMethod method() const { return method_; }
 
+  // ---- optional constant external forces (the MPC's disturbance estimate) ----------------
+  // Forces in the inertial frame on the payload and at each quadrotor's centre (model.hpp
+  // ExternalForces, entering by virtual work), held constant in Cartesian space over every
+  // step: step(), linearize() and the cache all use them, and the Jacobians stay exact
+  // (model_jacobian.hpp: a constant Cartesian force changes the Jacobian through the rope
+  // geometry, and the overload with ext takes that into account). Without a call, or after
+  // clear_external_forces(), the model is the nominal one bit for bit.
+  void set_external_forces(const ExternalForces<S>& ext) noexcept {
+    ext_ = ext;
+    has_ext_ = true;
+  }
+  void clear_external_forces() noexcept {
+    ext_ = ExternalForces<S>{};
+    has_ext_ = false;
+  }
+  bool has_external_forces() const noexcept { return has_ext_; }
+  const ExternalForces<S>& external_forces() const noexcept { return ext_; }
+
   void step(const StateVec& x, const InputVec& u, StateVec& x_next) const {
     const S h = static_cast<S>(dt_);
-    if (method_ == DiscreteMethod::kRk4)
-      rk4_step<S>(params_, x, u, h, x_next);
-    else
+    if (method_ == DiscreteMethod::kRk4) {
+      if (has_ext_)
+        rk4_step<S>(params_, x, u, ext_, h, x_next);
+      else
+        rk4_step<S>(params_, x, u, h, x_next);
+    } else if (has_ext_) {
+      semi_implicit_euler_step<S>(params_, x, u, ext_, h, x_next);
+    } else {
       semi_implicit_euler_step<S>(params_, x, u, h, x_next);
+    }
   }
 
   /// x_next and the exact Jacobians of step(): A = dx_next/dx, B = dx_next/du.
@@ -227,7 +286,10 @@ class BasicSlungLoadDiscrete {
     const S h = static_cast<S>(dt_);
     VecQ<S> q, qd, qdd;
     split_state<StateVec, S>(x, q, qd);
-    acceleration_jacobian<S>(params_, q, qd, u, qdd, c.J);
+    if (has_ext_)
+      acceleration_jacobian<S>(params_, q, qd, u, ext_, qdd, c.J);
+    else
+      acceleration_jacobian<S>(params_, q, qd, u, qdd, c.J);
     for (int i = 0; i < kNq; ++i) {
       const S qd_next = qd(i) + h * qdd(i);
       x_next(x_vel(i)) = qd_next;
@@ -357,8 +419,7 @@ class BasicSlungLoadDiscrete {
     StateMat Ai;
     InputMat Bi;
     Sens K1, K2, K3, K4, D;  // D = d(stage point)/d(x, u)
-    continuous_jacobians<S>(params_, x, u, k1, Ai, Bi);
-    dynamics<S>(params_, x, u, k1);  // the value exactly as rk4_step computes it
+    stage(x, u, k1, Ai, Bi);
     K1.template leftCols<n>() = Ai;
     K1.template rightCols<m>() = Bi;
     const auto next_stage = [&](const StateVec& k_prev, const Sens& K_prev, const S& c,
@@ -366,8 +427,7 @@ class BasicSlungLoadDiscrete {
       xs = x + c * k_prev;
       D = c * K_prev;
       D.template leftCols<n>().diagonal().array() += S(1);
-      continuous_jacobians<S>(params_, xs, u, k, Ai, Bi);
-      dynamics<S>(params_, xs, u, k);
+      stage(xs, u, k, Ai, Bi);
       K.noalias() = Ai * D;
       K.template rightCols<m>() += Bi;
     };
@@ -381,9 +441,28 @@ class BasicSlungLoadDiscrete {
     B = D.template rightCols<m>();
   }
 
+  /// One RK4 stage: k = F(xs, u) exactly as rk4_step computes it (with the external forces
+  /// when set) and the continuous Jacobians A_c, B_c there.
+  void stage(const StateVec& xs, const InputVec& u, StateVec& k, StateMat& Ai,
+             InputMat& Bi) const {
+    VecQ<S> q, qd, qdd;
+    split_state<StateVec, S>(xs, q, qd);
+    AccelJacobian<S> J;
+    if (has_ext_) {
+      acceleration_jacobian<S>(params_, q, qd, u, ext_, qdd, J);
+      dynamics<S>(params_, xs, u, ext_, k);
+    } else {
+      acceleration_jacobian<S>(params_, q, qd, u, qdd, J);
+      dynamics<S>(params_, xs, u, k);
+    }
+    continuous_jacobians_from<S>(J, Ai, Bi);
+  }
+
   Params params_;
   double dt_;
   DiscreteMethod method_;
+  ExternalForces<S> ext_{};
+  bool has_ext_ = false;
 };
 
 /// The double-precision model (the host's default) and the single-precision one (firmware).
