@@ -4,6 +4,7 @@
 #include "config.hpp"
 
 #include <gtest/gtest.h>
+#include <unistd.h>  // getpid
 
 #include <cmath>
 #include <filesystem>
@@ -22,10 +23,12 @@ using slungload::io::validate;
 
 namespace fs = std::filesystem;
 
-/// A fresh directory for this test's files.
+/// A fresh directory for this test's files (per process: CI runs the gcc and the sanitizer
+/// suites at the same time).
 fs::path test_dir() {
   const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-  const fs::path d = fs::temp_directory_path() / "slungload_test_config" /
+  const fs::path d = fs::temp_directory_path() /
+                     ("slungload_test_config_" + std::to_string(::getpid())) /
                      (std::string(info->test_suite_name()) + "." + info->name());
   fs::remove_all(d);
   fs::create_directories(d);
