@@ -277,6 +277,20 @@ struct ExternalForces {
   Vec3<S> quad[kNumQuads] = {Vec3<S>::Zero(), Vec3<S>::Zero()};  ///< on quadrotor k [N]
 };
 
+/// The per-quadrotor terms and the forcing f at (q, qdot, u) with external forces `ext`
+/// (F_k added to the rotor force at the same point, F_P to the payload rows; see above).
+template <typename S, typename DerivedU>
+inline void terms_and_forcing(const Params& p, const VecQ<S>& q, const VecQ<S>& qd,
+                              const Eigen::MatrixBase<DerivedU>& u, const ExternalForces<S>& ext,
+                              QuadTerms<S> (&t)[kNumQuads], VecQ<S>& f) {
+  for (int k = 0; k < kNumQuads; ++k) {
+    quad_terms<S>(p, q, qd, u, k, t[k]);
+    t[k].force += ext.quad[k];
+  }
+  forcing<S>(p, t, f);
+  f.template segment<3>(qi::kXP) += ext.payload;
+}
+
 /// Accelerations and rope tensions at (q, qdot, u) with external forces `ext`.
 template <typename S, typename DerivedU>
 inline void accelerations_and_tensions(const Params& p, const VecQ<S>& q, const VecQ<S>& qd,
@@ -284,13 +298,8 @@ inline void accelerations_and_tensions(const Params& p, const VecQ<S>& q, const 
                                        const ExternalForces<S>& ext, VecQ<S>& qdd,
                                        Eigen::Matrix<S, 2, 1>& T) {
   QuadTerms<S> t[kNumQuads];
-  for (int k = 0; k < kNumQuads; ++k) {
-    quad_terms<S>(p, q, qd, u, k, t[k]);
-    t[k].force += ext.quad[k];
-  }
   VecQ<S> f;
-  forcing<S>(p, t, f);
-  f.template segment<3>(qi::kXP) += ext.payload;
+  terms_and_forcing<S>(p, q, qd, u, ext, t, f);
   accelerations<S>(p, t, f, qdd);
   rope_tensions<S>(p, t, qdd, T);
 }
@@ -302,13 +311,8 @@ inline void accelerations(const Params& p, const VecQ<S>& q, const VecQ<S>& qd,
                           const Eigen::MatrixBase<DerivedU>& u, const ExternalForces<S>& ext,
                           VecQ<S>& qdd) {
   QuadTerms<S> t[kNumQuads];
-  for (int k = 0; k < kNumQuads; ++k) {
-    quad_terms<S>(p, q, qd, u, k, t[k]);
-    t[k].force += ext.quad[k];
-  }
   VecQ<S> f;
-  forcing<S>(p, t, f);
-  f.template segment<3>(qi::kXP) += ext.payload;
+  terms_and_forcing<S>(p, q, qd, u, ext, t, f);
   accelerations<S>(p, t, f, qdd);
 }
 

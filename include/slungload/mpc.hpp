@@ -283,7 +283,6 @@ class Mpc {
     return count(lqr_or_trim(t, x, u));
   }
 
-
  public:
   const MpcStats& stats() const noexcept { return stats_; }
   const MpcOptions& options() const noexcept { return options_; }
