@@ -49,6 +49,12 @@ endif()
 
 set(SLUNGLOAD_EXPORT_TARGETS slungload_core)
 
+# The build's own instances of the heaviest core templates (src/instances: why), for the
+# tests, apps and benchmarks; never installed.
+if(SLUNGLOAD_BUILD_TESTS OR SLUNGLOAD_BUILD_APPS OR SLUNGLOAD_BUILD_BENCH)
+  add_subdirectory(src/instances)
+endif()
+
 if(SLUNGLOAD_WITH_SUNDIALS)
   find_package(SUNDIALS 6.4 REQUIRED COMPONENTS cvode nvecserial sunmatrixdense sunlinsoldense)
   add_subdirectory(src/sim)

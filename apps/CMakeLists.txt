@@ -5,5 +5,6 @@ include(${CMAKE_CURRENT_SOURCE_DIR}/spiral_sim.cmake)
 
 # The figure-eight envelope (docs/references.md): quasi-static tensions and an iLQR plan.
 add_executable(reference_envelope reference_envelope.cpp)
-target_link_libraries(reference_envelope PRIVATE slungload::core slungload_warnings CLI11::CLI11)
+target_link_libraries(reference_envelope PRIVATE slungload::core slungload_instances
+  slungload_warnings CLI11::CLI11)
 include(${CMAKE_CURRENT_SOURCE_DIR}/campaign.cmake)

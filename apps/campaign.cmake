@@ -7,7 +7,7 @@ if(TARGET slungload_sim AND TARGET slungload_trim)
     ${PROJECT_SOURCE_DIR}/src/campaign/soak.cpp)
   target_include_directories(slungload_campaign PUBLIC ${PROJECT_SOURCE_DIR}/src/campaign)
   target_link_libraries(slungload_campaign PUBLIC slungload::core slungload::sim slungload::trim
-    slungload_io nlohmann_json::nlohmann_json PRIVATE slungload_warnings)
+    slungload_io slungload_instances nlohmann_json::nlohmann_json PRIVATE slungload_warnings)
   find_package(Threads REQUIRED)
   target_link_libraries(slungload_campaign PUBLIC Threads::Threads)
 

@@ -34,7 +34,6 @@
 #include "reference_factory.hpp"
 #include "run_output.hpp"
 #include "spiral_sim_cli.hpp"
-#include "slungload/ilqr_warm_start.hpp"
 #include "slungload/sim/cvode_plant.hpp"
 #include "slungload/slungload.hpp"
 #include "slungload/trim/trim.hpp"
@@ -225,18 +224,8 @@ nlohmann::json run_open_loop(const Setup& s, io::OutputStage& out) {
   return j;
 }
 
-/// The LQR about the trim, designed on the controller's discrete model.
-void design(const Setup& s, SlungLoadLqr& lqr, SlungLoadDareSolver& solver) {
-  const SlungLoadDiscrete model(s.cfg.params, s.cfg.dt, DiscreteMethod::kSemiImplicitEuler);
-  const DareStatus st = design_lqr(lqr, model, s.trim.x, s.trim.u, state_weight_matrix(s.cfg.weights),
-                                   input_weight_matrix(s.cfg.weights), solver);
-  if (st != DareStatus::kOk) throw RunError(std::string("lqr: DARE failed: ") + to_string(st));
-}
-
 nlohmann::json run_lqr(const Setup& s, io::OutputStage& out) {
-  auto solver = std::make_unique<SlungLoadDareSolver>();
-  auto lqr = std::make_unique<SlungLoadLqr>();
-  design(s, *lqr, *solver);
+  const std::unique_ptr<SlungLoadLqr> lqr = campaign::make_lqr(s.cfg, s.trim);
   std::fprintf(stderr, "lqr: DARE converged in %d doubling steps, relative residual %.2e\n",
                lqr->dare().iterations, lqr->dare().residual);
   const Flight f = fly("lqr", s, *lqr);
@@ -256,64 +245,32 @@ bool print_progress(const IlqrIterationStats& it, void*) {
   return true;
 }
 
-using SlungLoadIlqr = Ilqr<SlungLoadDiscrete>;
+using campaign::SlungLoadIlqr;
 
+/// The offline plan of controllers.cpp (the campaign's), flown by its PlanController.
 nlohmann::json run_ilqr(const Setup& s, io::OutputStage& out) {
   const DiscreteMethod method = s.cfg.ilqr.discretisation == "rk4"
                                     ? DiscreteMethod::kRk4
                                     : DiscreteMethod::kSemiImplicitEuler;
-  const SlungLoadDiscrete model(s.cfg.params, s.cfg.dt, method);
-  IlqrOptions opt;
-  opt.max_iterations = s.cfg.ilqr.max_iterations;
-  opt.cost_tolerance = s.cfg.ilqr.cost_tolerance;
-  auto solver = std::make_unique<SlungLoadIlqr>(model, s.steps, opt);
-  const MatrixXX Q = state_weight_matrix(s.cfg.weights);
-  const Eigen::Matrix<double, kNu, kNu> R = input_weight_matrix(s.cfg.weights);
-  solver->set_input_bounds(VectorU::Constant(s.cfg.params.rotor_speed_min),
-                           VectorU::Constant(s.cfg.params.rotor_speed_max));
-  if (!set_tracking_reference(*solver, *s.reference, s.trim.x, s.trim.u, 0.0, s.cfg.dt))
-    throw RunError("ilqr: the reference is not finite over the horizon");
-  // terminal weight: Q_f = P_inf of the DARE at the final reference (default) or Q
-  auto dare = std::make_unique<SlungLoadDareSolver>();
-  MatrixXX Qf = Q;
-  if (s.cfg.ilqr.terminal_weight == "dare") {
-    auto res = std::make_unique<DareResult<kNx, kNu>>();
-    const DareStatus ds = dare_terminal_weight(model, solver->reference(s.steps), s.trim.u, Q, R,
-                                               *dare, *res, Qf);
-    if (ds != DareStatus::kOk)
-      throw RunError(std::string("ilqr: DARE for the terminal weight failed: ") + to_string(ds));
-  }
-  if (!solver->set_weights(Q, R, Qf)) throw RunError("ilqr: invalid weights");
-  // initial plan: the LQR closed loop rolled on the iLQR's model (default) or the trim
-  if (s.cfg.ilqr.initialization == "lqr") {
-    auto lqr = std::make_unique<SlungLoadLqr>();
-    if (design_lqr(*lqr, model, s.trim.x, s.trim.u, Q, R, *dare) != DareStatus::kOk)
-      throw RunError("ilqr: the LQR of the warm start could not be designed");
-    const WarmStartResult ws = closed_loop_warm_start(*solver, model, *lqr, s.x0, s.cfg.dt);
-    if (ws.ok && ws.max_error_inf < 1e3) {
-      std::fprintf(stderr, "ilqr: LQR warm start: max |x - x_ref| %.3g, %d limited knots\n",
-                   ws.max_error_inf, ws.limited_steps);
-    } else {  // the LQR cannot follow this reference on the model: start from the trim
-      std::fprintf(stderr, "ilqr: the LQR warm start diverged (max |x - x_ref| %.3g): starting "
-                   "from the trim controls\n", ws.max_error_inf);
-      solver->set_controls(s.trim.u);
-    }
-  } else {
-    solver->set_controls(s.trim.u);
-  }
-  solver->set_progress_callback(&print_progress);
-  std::fprintf(stderr, "ilqr: optimising %d knots (dt = %g s, %s discretisation)\n", s.steps,
-               s.cfg.dt, to_string(method));
-  const IlqrStatus st = solver->solve(s.x0);
+  std::fprintf(stderr, "ilqr: optimising %d knots (dt = %g s, %s discretisation, %s start)\n",
+               s.steps, s.cfg.dt, to_string(method), s.cfg.ilqr.initialization.c_str());
+  WarmStartResult ws;
+  const std::unique_ptr<SlungLoadIlqr> solver =
+      campaign::solve_ilqr_plan(s.cfg, s.trim, *s.reference, s.x0, &print_progress, &ws);
+  if (s.cfg.ilqr.initialization == "lqr")
+    std::fprintf(stderr, ws.ok ? "ilqr: LQR warm start: max |x - x_ref| %.3g, %d limited knots\n"
+                               : "ilqr: the LQR warm start diverged (max |x - x_ref| %.3g, %d "
+                                 "limited knots): started from the trim controls\n",
+                 ws.max_error_inf, ws.limited_steps);
+  const IlqrStatus st = solver->status();
   const IlqrSolveStats& ss = solver->stats();
   std::fprintf(stderr, "ilqr: %s after %d iterations, cost %.9e, %.2f s\n", to_string(st),
                ss.iterations, ss.final_cost, ss.solve_time_s);
   const double peak_mb = peak_rss_mb();
   PlanController<SlungLoadIlqr> plan(s.trim.u);
-  if (!plan.arm(*solver, 0.0, s.cfg.dt, s.cfg.ilqr.accept_iteration_limit))
+  if (!plan.arm(*solver, 0.0, s.cfg.dt, s.cfg.ilqr.accept_iteration_limit))  // checked there
     throw RunError(std::string("ilqr: the solve ended with '") + to_string(st) +
-                   "': no plan to fly" +
-                   (st == IlqrStatus::kIterationLimit ? " (ilqr.accept_iteration_limit = false)" : ""));
+                   "': no plan to fly");
   const Flight f = fly("ilqr", s, plan);
   nlohmann::json j = summarize("ilqr", s, f);
   j["iterations"] = ss.iterations;
@@ -345,7 +302,7 @@ nlohmann::json run_ilqr(const Setup& s, io::OutputStage& out) {
 
 
 // ---- MPC ------------------------------------------------------------------------------------
-using SlungLoadMpc = Mpc<SlungLoadDiscrete>;
+using campaign::SlungLoadMpc;
 
 /// The MPC as flown by the app: records the compute time of every call that replanned (the
 /// buffer is reserved before the flight; nothing allocates in the loop).
@@ -369,40 +326,17 @@ double quantile(std::vector<double> v, double q) {
   return v[i];
 }
 
+/// The MPC of controllers.cpp (the campaign's), with its fallback LQR at the control period.
 nlohmann::json run_mpc(const Setup& s, io::OutputStage& out) {
   const io::MpcSettings& ms = s.cfg.mpc;
   const DiscreteMethod method = ms.discretisation == "rk4" ? DiscreteMethod::kRk4
                                                            : DiscreteMethod::kSemiImplicitEuler;
-  const SlungLoadDiscrete knot_model(s.cfg.params, ms.knot_dt, method);
-  // fallback LQR at the control period, terminal weight P_inf of the DARE at the knot period
-  auto dare = std::make_unique<SlungLoadDareSolver>();
-  auto lqr = std::make_unique<SlungLoadLqr>();
-  design(s, *lqr, *dare);
-  MatrixXX Qf = state_weight_matrix(s.cfg.weights);
-  {
-    auto res = std::make_unique<DareResult<kNx, kNu>>();
-    if (dare_terminal_weight(knot_model, s.trim.x, s.trim.u, state_weight_matrix(s.cfg.weights),
-                             input_weight_matrix(s.cfg.weights), *dare, *res, Qf) != DareStatus::kOk)
-      throw RunError("mpc: DARE at the knot period failed");
-  }
-  MpcOptions mo;
-  mo.horizon = ms.horizon;
-  mo.replan_period = ms.replan_period;
-  mo.control_dt = s.cfg.dt;
-  mo.iterations = ms.iterations;
-  mo.deadline = ms.replan_period;
-  auto mpc = std::make_unique<SlungLoadMpc>(knot_model, mo);
-  if (!mpc->valid()) throw RunError("mpc: invalid options");
-  if (!mpc->set_weights(state_weight_matrix(s.cfg.weights), input_weight_matrix(s.cfg.weights), Qf))
-    throw RunError("mpc: invalid weights");
-  mpc->set_input_bounds(VectorU::Constant(s.cfg.params.rotor_speed_min),
-                        VectorU::Constant(s.cfg.params.rotor_speed_max));
-  mpc->set_reference(*s.reference, s.trim.x, s.trim.u);
-  mpc->set_fallback(lqr.get());
+  const std::unique_ptr<SlungLoadLqr> lqr = campaign::make_lqr(s.cfg, s.trim);
+  const std::unique_ptr<SlungLoadMpc> mpc = campaign::make_mpc(s.cfg, s.trim, *s.reference, lqr.get());
   std::fprintf(stderr, "mpc: %d knots of %g s (%g s ahead, %s), replanning every %g s with %d "
-               "iteration(s), workspace %.1f kB\n", ms.horizon, ms.knot_dt,
+               "iteration(s), %s reference, workspace %.1f kB\n", ms.horizon, ms.knot_dt,
                ms.horizon * ms.knot_dt, to_string(method), ms.replan_period, ms.iterations,
-               static_cast<double>(mpc->workspace_bytes()) / 1024.0);
+               ms.reference_shape.c_str(), static_cast<double>(mpc->workspace_bytes()) / 1024.0);
   TimedMpc c{mpc.get(), {}};
   c.replan_us.reserve(static_cast<std::size_t>(s.steps) + 1);
   const Flight f = fly("mpc", s, c);
@@ -421,6 +355,7 @@ nlohmann::json run_mpc(const Setup& s, io::OutputStage& out) {
   j["knot_dt_s"] = ms.knot_dt;
   j["replan_period_s"] = ms.replan_period;
   j["discretisation"] = to_string(method);
+  j["reference_shape"] = ms.reference_shape;
   j["workspace_bytes"] = mpc->workspace_bytes();
   write_run(out, "mpc", f, j);
   return j;

@@ -3,7 +3,8 @@ find_package(benchmark REQUIRED)
 function(slungload_add_bench name)
   cmake_parse_arguments(B "" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${B_SOURCES})
-  target_link_libraries(${name} PRIVATE slungload::core slungload_warnings benchmark::benchmark ${B_LIBS})
+  target_link_libraries(${name} PRIVATE slungload::core slungload_instances slungload_warnings
+    benchmark::benchmark ${B_LIBS})
   # the shared fixtures of the tests and benchmarks: #include "support/fixtures.hpp"
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/test)
 endfunction()

@@ -2,10 +2,16 @@ find_package(GTest REQUIRED)
 include(GoogleTest)
 
 # slungload_add_gtest(name SOURCES a.cpp ... [LIBS lib ...])
+# NO_EXTERN_TEMPLATES: the test instantiates every template itself instead of linking the
+# build's instances (src/instances): for the tests that compile Eigen with their own
+# EIGEN_RUNTIME_NO_MALLOC / eigen_assert, whose checks must reach inside the solvers.
 function(slungload_add_gtest name)
-  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(T "NO_EXTERN_TEMPLATES" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE slungload::core slungload_warnings GTest::gtest_main ${T_LIBS})
+  if(NOT T_NO_EXTERN_TEMPLATES)
+    target_link_libraries(${name} PRIVATE slungload_instances)
+  endif()
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120)
 endfunction()

@@ -6,5 +6,5 @@ if(TARGET spiral_sim AND SLUNGLOAD_SH AND SLUNGLOAD_DIFF)
   add_test(NAME spiral_sim_determinism
     COMMAND ${SLUNGLOAD_SH} ${CMAKE_CURRENT_LIST_DIR}/test_spiral_sim_determinism.sh
             $<TARGET_FILE:spiral_sim> ${CMAKE_CURRENT_BINARY_DIR}/spiral_sim_determinism)
-  set_tests_properties(spiral_sim_determinism PROPERTIES TIMEOUT 900 LABELS apps)
+  set_tests_properties(spiral_sim_determinism PROPERTIES TIMEOUT 900 COST 500 LABELS apps)
 endif()

@@ -4,7 +4,8 @@ slungload_add_gtest(test_ilqr SOURCES ${CMAKE_CURRENT_LIST_DIR}/test_ilqr.cpp)
 # solve() must not touch the heap: Eigen's runtime check plus a counting global operator new
 # and, with GNU ld, --wrap for malloc/calloc/realloc (the core is header-only, so every call
 # from Eigen and the solver is compiled into this executable and gets routed to the wrappers).
-slungload_add_gtest(test_ilqr_noalloc SOURCES ${CMAKE_CURRENT_LIST_DIR}/test_ilqr_noalloc.cpp)
+slungload_add_gtest(test_ilqr_noalloc NO_EXTERN_TEMPLATES
+  SOURCES ${CMAKE_CURRENT_LIST_DIR}/test_ilqr_noalloc.cpp)
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang" AND NOT APPLE)
   target_link_options(test_ilqr_noalloc PRIVATE
     -Wl,--wrap=malloc -Wl,--wrap=calloc -Wl,--wrap=realloc)

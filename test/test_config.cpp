@@ -2,6 +2,7 @@
 // to_json(). Every error must name its key; the committed configs/spiral.toml must be the
 // defaults (it "lists every key with its default"); the new keys round-trip.
 #include "config.hpp"
+#include "slungload/mpc.hpp"
 
 #include <gtest/gtest.h>
 #include <unistd.h>  // getpid
@@ -244,6 +245,56 @@ TEST(ConfigNewKeys, WrongTypesNameTheKey) {
   EXPECT_TRUE(contains(e, "unknown key")) << e;
   e = load_error("[reference]\npath = \"a.csv\"\n");
   EXPECT_TRUE(contains(e, "reference.path")) << e;
+}
+
+TEST(ConfigMpcKeys, AreReadIntoTheStructAndTheJson) {
+  const fs::path d = test_dir();
+  const ExperimentConfig c = load_config(write(d, "m.toml",
+                                               "[mpc]\n"
+                                               "reference_shape = \"quasi_static\"\n"
+                                               "payload_position_weight = 500.0\n"
+                                               "estimate_disturbance = false\n"
+                                               "disturbance_time_constant = 0.25\n"
+                                               "disturbance_max_force = 5\n"));
+  EXPECT_EQ(c.mpc.reference_shape, "quasi_static");
+  EXPECT_EQ(c.mpc.payload_position_weight, 500.0);
+  EXPECT_EQ(c.weights.payload_position, ExperimentConfig{}.weights.payload_position);
+  EXPECT_FALSE(c.mpc.estimate_disturbance);
+  EXPECT_EQ(c.mpc.disturbance_time_constant, 0.25);
+  EXPECT_EQ(c.mpc.disturbance_max_force, 5.0);
+  const nlohmann::json j = to_json(c);
+  EXPECT_EQ(j.at("mpc").at("reference_shape"), "quasi_static");
+  EXPECT_EQ(j.at("mpc").at("estimate_disturbance"), false);
+  EXPECT_EQ(j.at("mpc").at("disturbance_time_constant"), 0.25);
+  // the defaults are the library's (mpc.hpp MpcOptions)
+  const ExperimentConfig def;
+  const slungload::MpcOptions mo;
+  EXPECT_EQ(def.mpc.estimate_disturbance, mo.estimate_disturbance);
+  EXPECT_EQ(def.mpc.disturbance_time_constant, mo.disturbance_time_constant);
+  EXPECT_EQ(def.mpc.disturbance_max_force, mo.disturbance_max_force);
+  EXPECT_EQ(def.mpc.disturbance_delay_steps, mo.disturbance_delay_steps);
+  EXPECT_EQ(def.mpc.disturbance_rotor_time_constant, mo.disturbance_rotor_time_constant);
+  EXPECT_EQ(def.mpc.reference_shape, slungload::to_string(mo.reference_shape));
+}
+
+TEST(ConfigMpcKeys, BadValuesNameTheKey) {
+  std::string e = load_error("[mpc]\nreference_shape = \"tilted\"\n");
+  EXPECT_TRUE(contains(e, "mpc.reference_shape:")) << e;
+  EXPECT_TRUE(contains(e, "\"quasi_static\"")) << e;
+  EXPECT_TRUE(contains(e, "\"trim\"")) << e;
+  for (const char* v : {"0.0", "-1.0", "nan", "inf"}) {
+    e = load_error(std::string("[mpc]\npayload_position_weight = ") + v + "\n");
+    EXPECT_TRUE(contains(e, "mpc.payload_position_weight:")) << v << ": " << e;
+  }
+  e = load_error("[mpc]\nestimate_disturbance = 1\n");
+  EXPECT_TRUE(contains(e, "mpc.estimate_disturbance")) << e;
+  for (const char* v : {"0.0", "-1.0", "nan", "inf", "1e4"}) {
+    SCOPED_TRACE(v);
+    e = load_error(std::string("[mpc]\ndisturbance_time_constant = ") + v + "\n");
+    EXPECT_TRUE(contains(e, "mpc.disturbance_time_constant:")) << e;
+    e = load_error(std::string("[mpc]\ndisturbance_max_force = ") + v + "\n");
+    EXPECT_TRUE(contains(e, "mpc.disturbance_max_force:")) << e;
+  }
 }
 
 TEST(ConfigNewKeys, Figure8ValuesAreChecked) {

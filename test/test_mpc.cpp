@@ -17,6 +17,7 @@
 #include "slungload/hover.hpp"
 #include "slungload/lqr.hpp"
 #include "slungload/mpc.hpp"
+#include "slungload/reference_paths.hpp"
 
 #include "support/alloc_counter.hpp"
 
@@ -91,6 +92,39 @@ TEST(Mpc, TracksTheSpiralBetterThanTheLqr) {
   EXPECT_EQ(mpc->stats().replans, 400);  // every 10 ms
   EXPECT_LT(m.final_rms_error_m, 0.25 * l.final_rms_error_m);
   EXPECT_GT(m.min_tension_n, 0.0);
+}
+
+TEST(Mpc, TheQuasiStaticReferenceTracksTheFigureEightCloserThanTheTrimReference) {
+  // The figure-eight of the campaign (5 m/s, 8 m/s^2 peaks, across the rope plane). With the
+  // trim's angles as the reference the cost pulls the quadrotors and ropes back to hover
+  // while the path needs them tilted by up to ~40 deg; the quasi-static shape
+  // (reference_shape.hpp) asks for the tilt the acceleration needs, so the payload error
+  // must be clearly smaller. Nominal model, discrete plant, 6 s (the ramp and most of the
+  // first loop).
+  Fixture f;
+  FigureEightSpec spec;
+  spec.heading = kPi / 2.0;
+  const FigureEightReference eight(spec, Vector3(0.0, 0.0, 1.0));
+  double rms[2] = {0.0, 0.0};
+  for (int shape = 0; shape < 2; ++shape) {
+    MpcOptions o;
+    o.reference_shape = shape == 1 ? ReferenceShape::kQuasiStatic : ReferenceShape::kTrim;
+    auto mpc = std::make_unique<SlMpc>(f.knot_model, o);
+    const TrackingWeights w;
+    ASSERT_TRUE(mpc->set_weights(state_weight_matrix(w), input_weight_matrix(w), f.Qf));
+    ASSERT_TRUE(mpc->set_input_bounds(VectorU::Constant(f.p.rotor_speed_min),
+                                      VectorU::Constant(f.p.rotor_speed_max)));
+    mpc->set_reference(eight, f.tr.x, f.tr.u);
+    mpc->set_fallback(&f.lqr);
+    ASSERT_TRUE(mpc->valid());
+    const ClosedLoopMetrics m = fly(f, *mpc, eight, 6.0, f.tr.x);
+    rms[shape] = m.rms_error_m;
+    std::printf("figure-eight 6 s, %s reference: rms %.4f m, max %.4f m, failed replans %ld\n",
+                to_string(o.reference_shape), m.rms_error_m, m.max_error_m,
+                mpc->stats().failed_replans);
+    EXPECT_EQ(mpc->stats().failed_replans, 0);
+  }
+  EXPECT_LT(rms[1], 0.7 * rms[0]);
 }
 
 /// A reference that is NaN on [t_bad0, t_bad1): the replans in that window must fail.
@@ -369,6 +403,70 @@ TEST(OffsetFree, ObserverConvergesToAKnownConstantForce) {
     EXPECT_EQ(obs.rejected_updates(), 0);
     expect_same_identifiable_forces(obs.estimate(), truth, x_last, noise > 0.0 ? 0.03 : 1e-3);
   }
+}
+
+TEST(OffsetFree, TheActuatorModelRemovesThePhantomForceOfADelayedLaggingRotor) {
+  // No force on the plant, but its rotors get the LQR's command two control periods late
+  // and follow it with a 30 ms first-order lag, simulated on its own terms: the plant steps
+  // at 0.1 ms and the rotor speeds are advanced exactly over each 0.1 ms (a discretisation
+  // other than the observer's mean over 1 ms). From an initial offset the commands keep
+  // changing. An observer that predicts with the command as computed reads the difference
+  // as a force; one told the delay and the lag must see (almost) none.
+  Fixture f;
+  const SlungLoadDiscrete fine(f.p, 1e-4);
+  DisturbanceObserverOptions plain_o;
+  plain_o.time_constant = 0.1;
+  DisturbanceObserverOptions told_o = plain_o;
+  told_o.delay_steps = 2;
+  told_o.rotor_time_constant = 0.03;
+  DisturbanceObserver<double> plain(f.p, plain_o), told(f.p, told_o);
+  ASSERT_TRUE(plain.valid());
+  ASSERT_TRUE(told.valid());
+  DisturbanceObserverOptions bad = plain_o;
+  bad.delay_steps = kMaxObserverDelaySteps + 1;
+  EXPECT_FALSE(DisturbanceObserver<double>(f.p, bad).valid());
+  bad = plain_o;
+  bad.rotor_time_constant = -0.01;
+  EXPECT_FALSE(DisturbanceObserver<double>(f.p, bad).valid());
+
+  VectorX x = f.tr.x;
+  x(x_pos(qi::kXP)) += 0.15;
+  x(x_pos(qi::kZP)) -= 0.1;
+  VectorU queue[3] = {f.tr.u, f.tr.u, f.tr.u};  // queue[i]: the command i periods old
+  VectorU w = f.tr.u;                            // the rotor speeds
+  const double e_sub = std::exp(-1e-4 / 0.03);
+  double worst_plain = 0.0, worst_told = 0.0;
+  for (long k = 0; k < 3000; ++k) {
+    const double t = static_cast<double>(k) * 1e-3;
+    plain.update(t, x);
+    told.update(t, x);
+    VectorU u;
+    f.lqr.control(t, x, f.tr.x, u);
+    plain.set_command(u);
+    told.set_command(u);
+    queue[2] = queue[1];
+    queue[1] = queue[0];
+    queue[0] = u;
+    for (int j = 0; j < 10; ++j) {
+      const VectorU w0 = w;
+      w = queue[2] + e_sub * (w0 - queue[2]);
+      VectorX xn;
+      fine.step(x, 0.5 * (w0 + w), xn);  // the substep's mean speed (trapezoid)
+      x = xn;
+    }
+    ASSERT_TRUE(x.allFinite());
+    if (t >= 0.5) {
+      const auto size = [](const ExternalForces<double>& d) {
+        return (d.payload + d.quad[0] + d.quad[1]).norm() + d.quad[0].norm() + d.quad[1].norm();
+      };
+      worst_plain = std::max(worst_plain, size(plain.estimate()));
+      worst_told = std::max(worst_told, size(told.estimate()));
+    }
+  }
+  std::printf("phantom force after 0.5 s (max of |total| + |F_1| + |F_2|): %.4f N as computed, "
+              "%.4f N with the delay and lag\n", worst_plain, worst_told);
+  EXPECT_GT(worst_plain, 0.05);  // the effect is there to be removed
+  EXPECT_LT(worst_told, 0.2 * worst_plain);
 }
 
 TEST(OffsetFree, ANonFiniteMeasurementDoesNotPoisonTheEstimate) {

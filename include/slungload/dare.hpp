@@ -118,38 +118,16 @@ class DareSolver {
 
   /// Solves the DARE for (A, B, Q, R); fills out.P, out.K, out.residual, out.iterations.
   DareStatus solve(const MatN& A, const MatNM& B, const MatN& Q, const MatM& R,
-                   Result& out) noexcept {
-    out.iterations = 0;
-    out.residual = std::numeric_limits<S>::quiet_NaN();
-    out.failing_eigenvalue = Complex(S(0), S(0));
-    out.pbh_sigma = S(0);
-    out.status = prepare_weights(A, B, Q, R);
-    if (out.status != DareStatus::kOk) return out.status;
-    if (opt_.check_conditions) {
-      out.status = check_conditions(A, B, out);
-      if (out.status != DareStatus::kOk) return out.status;
-    }
-    out.status = doubling(A, out);
-    if (out.status != DareStatus::kOk) return out.status;
-    out.status = gain_and_residual(A, B, out);
-    return out.status;
-  }
+                   Result& out) noexcept;  // defined below the class (the end of this file; src/instances)
 
   /// PBH stabilisability of (A, B) on |lambda| >= 1 - margin. On failure, *lambda (if given)
   /// receives the failing eigenvalue and *sigma the pencil's singular-value bound there.
   bool is_stabilizable(const MatN& A, const MatNM& B, Complex* lambda = nullptr,
-                       S* sigma = nullptr) noexcept {
-    if (!compute_spectrum(A)) return false;
-    return pbh_stabilizable(A, B, lambda, sigma);
-  }
+                       S* sigma = nullptr) noexcept;
 
   /// PBH detectability of (A, C) with C = Q^1/2 (N x N, any square root factor).
   bool is_detectable(const MatN& A, const MatN& C, Complex* lambda = nullptr,
-                     S* sigma = nullptr) noexcept {
-    if (!compute_spectrum(A)) return false;
-    C_ = C;
-    return pbh_detectable(A, lambda, sigma);
-  }
+                     S* sigma = nullptr) noexcept;
 
  private:
   // ---- weights --------------------------------------------------------------------------
@@ -405,6 +383,43 @@ class DareSolver {
   MatN Pnext_;
 };
 
+// The heavy members out of the class: not inline, so that with SLUNGLOAD_EXTERN_TEMPLATES
+// (the end of this file; src/instances) a translation unit does not instantiate them for the instances
+// compiled once in the build's slungload_instances library.
+template <int N, int M, typename S>
+DareStatus DareSolver<N, M, S>::solve(const MatN& A, const MatNM& B, const MatN& Q,
+                                      const MatM& R, Result& out) noexcept {
+  out.iterations = 0;
+  out.residual = std::numeric_limits<S>::quiet_NaN();
+  out.failing_eigenvalue = Complex(S(0), S(0));
+  out.pbh_sigma = S(0);
+  out.status = prepare_weights(A, B, Q, R);
+  if (out.status != DareStatus::kOk) return out.status;
+  if (opt_.check_conditions) {
+    out.status = check_conditions(A, B, out);
+    if (out.status != DareStatus::kOk) return out.status;
+  }
+  out.status = doubling(A, out);
+  if (out.status != DareStatus::kOk) return out.status;
+  out.status = gain_and_residual(A, B, out);
+  return out.status;
+}
+
+template <int N, int M, typename S>
+bool DareSolver<N, M, S>::is_stabilizable(const MatN& A, const MatNM& B, Complex* lambda,
+                                          S* sigma) noexcept {
+  if (!compute_spectrum(A)) return false;
+  return pbh_stabilizable(A, B, lambda, sigma);
+}
+
+template <int N, int M, typename S>
+bool DareSolver<N, M, S>::is_detectable(const MatN& A, const MatN& C, Complex* lambda,
+                                        S* sigma) noexcept {
+  if (!compute_spectrum(A)) return false;
+  C_ = C;
+  return pbh_detectable(A, lambda, sigma);
+}
+
 /// One-call DARE with a temporary solver (its ~190 kB workspace lives on the caller's stack:
 /// for set-up code on a desktop, not for embedded targets).
 template <int N, int M, typename S>
@@ -417,3 +432,10 @@ inline DareStatus solve_dare(const Eigen::Matrix<S, N, N>& A, const Eigen::Matri
 }
 
 }  // namespace slungload
+
+#ifdef SLUNGLOAD_EXTERN_TEMPLATES
+// The build's own targets (not consumers): the instance compiled once (src/instances).
+namespace slungload {
+extern template class DareSolver<26, 8, double>;  // kNx, kNu (state.hpp)
+}  // namespace slungload
+#endif

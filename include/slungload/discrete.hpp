@@ -282,20 +282,8 @@ class BasicSlungLoadDiscrete {
 
   /// x_next of the semi-implicit Euler step and its acceleration Jacobian into c.
   void linearize_to_cache(const StateVec& x, const InputVec& u, StateVec& x_next,
-                          LinearizationCache& c) const {
-    const S h = static_cast<S>(dt_);
-    VecQ<S> q, qd, qdd;
-    split_state<StateVec, S>(x, q, qd);
-    if (has_ext_)
-      acceleration_jacobian<S>(params_, q, qd, u, ext_, qdd, c.J);
-    else
-      acceleration_jacobian<S>(params_, q, qd, u, qdd, c.J);
-    for (int i = 0; i < kNq; ++i) {
-      const S qd_next = qd(i) + h * qdd(i);
-      x_next(x_vel(i)) = qd_next;
-      x_next(x_pos(i)) = q(i) + h * qd_next;
-    }
-  }
+                          LinearizationCache& c) const;  // below the class
+
 
   /// A, B of the semi-implicit Euler step from the acceleration Jacobian (see the top):
   ///   dqd+/dq = h Aq, dqd+/dqd = I + h Av, dq+/dq = I + h^2 Aq, dq+/dqd = h (I + h Av),
@@ -410,36 +398,8 @@ class BasicSlungLoadDiscrete {
   /// RK4 step and its Jacobian by the chain rule through the stages (see the top). The
   /// stages are those of rk4_step(), operation for operation, so x_next equals step()'s.
   void linearize_rk4(const StateVec& x, const InputVec& u, StateVec& x_next, StateMat& A,
-                     InputMat& B) const {
-    constexpr int n = kNx, m = kNu;
-    using Sens = Eigen::Matrix<S, n, n + m>;  // dk_i/d(x, u)
-    const S dt = static_cast<S>(dt_);
-    const S h2 = dt * S(0.5);
-    StateVec k1, k2, k3, k4, xs;
-    StateMat Ai;
-    InputMat Bi;
-    Sens K1, K2, K3, K4, D;  // D = d(stage point)/d(x, u)
-    stage(x, u, k1, Ai, Bi);
-    K1.template leftCols<n>() = Ai;
-    K1.template rightCols<m>() = Bi;
-    const auto next_stage = [&](const StateVec& k_prev, const Sens& K_prev, const S& c,
-                                StateVec& k, Sens& K) {
-      xs = x + c * k_prev;
-      D = c * K_prev;
-      D.template leftCols<n>().diagonal().array() += S(1);
-      stage(xs, u, k, Ai, Bi);
-      K.noalias() = Ai * D;
-      K.template rightCols<m>() += Bi;
-    };
-    next_stage(k1, K1, h2, k2, K2);
-    next_stage(k2, K2, h2, k3, K3);
-    next_stage(k3, K3, dt, k4, K4);
-    x_next = x + (dt / S(6)) * (k1 + S(2) * k2 + S(2) * k3 + k4);
-    D = (dt / S(6)) * (K1 + S(2) * K2 + S(2) * K3 + K4);
-    A = D.template leftCols<n>();
-    A.diagonal().array() += S(1);
-    B = D.template rightCols<m>();
-  }
+                     InputMat& B) const;  // below the class
+
 
   /// One RK4 stage: k = F(xs, u) exactly as rk4_step computes it (with the external forces
   /// when set) and the continuous Jacobians A_c, B_c there.
@@ -465,8 +425,71 @@ class BasicSlungLoadDiscrete {
   bool has_ext_ = false;
 };
 
+// The two linearisations out of the class: not inline, so that with
+// SLUNGLOAD_EXTERN_TEMPLATES (the end of this file; src/instances) a translation unit does not instantiate
+// them for the instances compiled once in the build's slungload_instances library.
+template <typename S>
+void BasicSlungLoadDiscrete<S>::linearize_to_cache(const StateVec& x, const InputVec& u,
+                                                   StateVec& x_next,
+                                                   LinearizationCache& c) const {
+  const S h = static_cast<S>(dt_);
+  VecQ<S> q, qd, qdd;
+  split_state<StateVec, S>(x, q, qd);
+  if (has_ext_)
+    acceleration_jacobian<S>(params_, q, qd, u, ext_, qdd, c.J);
+  else
+    acceleration_jacobian<S>(params_, q, qd, u, qdd, c.J);
+  for (int i = 0; i < kNq; ++i) {
+    const S qd_next = qd(i) + h * qdd(i);
+    x_next(x_vel(i)) = qd_next;
+    x_next(x_pos(i)) = q(i) + h * qd_next;
+  }
+}
+
+template <typename S>
+void BasicSlungLoadDiscrete<S>::linearize_rk4(const StateVec& x, const InputVec& u,
+                                              StateVec& x_next, StateMat& A,
+                                              InputMat& B) const {
+  constexpr int n = kNx, m = kNu;
+  using Sens = Eigen::Matrix<S, n, n + m>;  // dk_i/d(x, u)
+  const S dt = static_cast<S>(dt_);
+  const S h2 = dt * S(0.5);
+  StateVec k1, k2, k3, k4, xs;
+  StateMat Ai;
+  InputMat Bi;
+  Sens K1, K2, K3, K4, D;  // D = d(stage point)/d(x, u)
+  stage(x, u, k1, Ai, Bi);
+  K1.template leftCols<n>() = Ai;
+  K1.template rightCols<m>() = Bi;
+  const auto next_stage = [&](const StateVec& k_prev, const Sens& K_prev, const S& c,
+                              StateVec& k, Sens& K) {
+    xs = x + c * k_prev;
+    D = c * K_prev;
+    D.template leftCols<n>().diagonal().array() += S(1);
+    stage(xs, u, k, Ai, Bi);
+    K.noalias() = Ai * D;
+    K.template rightCols<m>() += Bi;
+  };
+  next_stage(k1, K1, h2, k2, K2);
+  next_stage(k2, K2, h2, k3, K3);
+  next_stage(k3, K3, dt, k4, K4);
+  x_next = x + (dt / S(6)) * (k1 + S(2) * k2 + S(2) * k3 + k4);
+  D = (dt / S(6)) * (K1 + S(2) * K2 + S(2) * K3 + K4);
+  A = D.template leftCols<n>();
+  A.diagonal().array() += S(1);
+  B = D.template rightCols<m>();
+}
+
 /// The double-precision model (the host's default) and the single-precision one (firmware).
 using SlungLoadDiscrete = BasicSlungLoadDiscrete<double>;
 using SlungLoadDiscreteF = BasicSlungLoadDiscrete<float>;
 
 }  // namespace slungload
+
+#ifdef SLUNGLOAD_EXTERN_TEMPLATES
+// The build's own targets (not consumers): the instances compiled once (src/instances).
+namespace slungload {
+extern template class BasicSlungLoadDiscrete<double>;
+extern template class BasicSlungLoadDiscrete<float>;
+}  // namespace slungload
+#endif

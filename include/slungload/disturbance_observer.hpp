@@ -29,6 +29,13 @@
 // (a steady force is followed without bias; a ramp with a lag of about tau). Each of the
 // three forces of s1 and s2 is clamped to |F| <= max_force (a stated bound, so a bad stretch
 // of measurements cannot command the MPC to fight a phantom force harder than that).
+// Actuator. The residual is taken with the rotor speeds the rotors actually had, as far as
+// the observer can know them: the command of delay_steps updates earlier, through a
+// first-order lag of time constant tau_m held exactly over the interval,
+//   w1 = u_d + (w0 - u_d) e^(-dt/tau_m),   w_avg = u_d + (w0 - u_d) tau_m/dt (1 - e^(-dt/tau_m))
+// and a_pred uses w_avg (delay_steps = 0, tau_m = 0: the command itself). A delay and a lag
+// the prediction does not know look like a force that turns with every command change; the
+// defaults assume none (the caller states its actuator).
 // Safety: a non-finite d_raw (a non-finite measurement or command, a singular rope angle) is
 // rejected (counted; the estimate is kept and the residual restarts at the next
 // measurement); so is an interval dt outside (0, max_interval]. The caller restarts the
@@ -44,10 +51,18 @@
 
 namespace slungload {
 
+/// Longest command delay the observer's prediction can model (control periods).
+constexpr int kMaxObserverDelaySteps = 4;
+
 struct DisturbanceObserverOptions {
   double time_constant = 0.04;  ///< tau [s]: two cascaded low-passes of tau/2 each, > 0
   double max_force = 3.0;      ///< [N] bound on |F_P|, |F_1|, |F_2| of the estimate, > 0
   double max_interval = 0.05;  ///< [s] a longer gap between measurements restarts the residual
+  /// The actuator the prediction assumes (see "Actuator" at the top): the command reaches the
+  /// rotors `delay_steps` updates late (0 .. kMaxObserverDelaySteps) and the rotor speeds
+  /// follow it with a first-order lag of `rotor_time_constant` [s] (>= 0; 0: instantly).
+  int delay_steps = 0;
+  double rotor_time_constant = 0.0;
 };
 
 template <typename S>
@@ -60,7 +75,9 @@ class DisturbanceObserver {
       : params_(params), options_(options) {
     valid_ = std::isfinite(options.time_constant) && options.time_constant > 0.0 &&
              std::isfinite(options.max_force) && options.max_force > 0.0 &&
-             std::isfinite(options.max_interval) && options.max_interval > 0.0;
+             std::isfinite(options.max_interval) && options.max_interval > 0.0 &&
+             options.delay_steps >= 0 && options.delay_steps <= kMaxObserverDelaySteps &&
+             std::isfinite(options.rotor_time_constant) && options.rotor_time_constant >= 0.0;
     reset();
   }
 
@@ -79,6 +96,8 @@ class DisturbanceObserver {
   void restart() noexcept {
     have_prev_ = false;
     have_command_ = false;
+    commands_ = 0;
+    have_rotor_ = false;
   }
 
   /// A measurement x at t: the residual against the previous measurement and command, and
@@ -88,8 +107,9 @@ class DisturbanceObserver {
     if (have_prev_ && have_command_ && valid_) {
       const double dt = t - t_prev_;
       if (std::isfinite(dt) && dt > 0.0 && dt <= options_.max_interval) {
-        updated = filter(dt, x);
-        if (!updated) ++rejected_;
+        const int r = filter(dt, x);
+        updated = r > 0;
+        if (r == 0) ++rejected_;
       }
     }
     if (x.allFinite() && std::isfinite(t)) {
@@ -105,8 +125,15 @@ class DisturbanceObserver {
 
   /// The command applied from the last measurement on (until the next update()).
   void set_command(const InputVec& u) noexcept {
-    u_prev_ = u;
     have_command_ = have_prev_ && u.allFinite();
+    if (!u.allFinite()) {
+      commands_ = 0;  // the history restarts
+      have_rotor_ = false;
+      return;
+    }
+    for (int i = kMaxObserverDelaySteps; i > 0; --i) history_[i] = history_[i - 1];
+    history_[0] = u;
+    if (commands_ <= kMaxObserverDelaySteps) ++commands_;
   }
 
   /// The estimate d_hat (the second filter stage).
@@ -115,11 +142,36 @@ class DisturbanceObserver {
   long rejected_updates() const noexcept { return rejected_; }
 
  private:
-  bool filter(double dt, const StateVec& x1) noexcept {
+  /// The rotor speeds over the last interval (see "Actuator"); false until the history
+  /// holds the delayed command.
+  bool applied_speeds(double dt, InputVec& w_avg) noexcept {
+    const int d = options_.delay_steps;
+    if (commands_ <= d) return false;
+    const InputVec& ud = history_[d];
+    const double tau = options_.rotor_time_constant;
+    if (!(tau > 0.0)) {
+      w_avg = ud;
+      return true;
+    }
+    if (!have_rotor_) {  // start the lag at the command (unknown before)
+      rotor_ = ud;
+      have_rotor_ = true;
+    }
+    const double e = std::exp(-dt / tau);
+    const S mean_gain = static_cast<S>(tau / dt * (1.0 - e));
+    w_avg = ud + mean_gain * (rotor_ - ud);
+    rotor_ = ud + static_cast<S>(e) * (rotor_ - ud);
+    return true;
+  }
+
+  /// 1: updated, 0: rejected (non-finite), -1: no update yet (the delayed command unknown).
+  int filter(double dt, const StateVec& x1) noexcept {
     VecQ<S> q0, qd0, q1, qd1, a_pred;
+    InputVec w;
+    if (!applied_speeds(dt, w)) return -1;
     split_state<StateVec, S>(x_prev_, q0, qd0);
     split_state<StateVec, S>(x1, q1, qd1);
-    accelerations<S>(params_, q0, qd0, u_prev_, s2_, a_pred);
+    accelerations<S>(params_, q0, qd0, w, s2_, a_pred);
     const S inv_dt = static_cast<S>(1.0 / dt);
     const VecQ<S> r = (qd1 - qd0) * inv_dt - a_pred;
     MatQ<S> M;
@@ -141,12 +193,12 @@ class DisturbanceObserver {
       raw.quad[k] = g[k].d_a * (Qa / (L * cb2)) + g[k].d_b * (Qb / L);
     }
     raw.payload = QP - raw.quad[0] - raw.quad[1];
-    if (!finite(raw)) return false;
+    if (!finite(raw)) return 0;
     const S gain = static_cast<S>(dt / (0.5 * options_.time_constant + dt));
     blend(s1_, raw, gain);
     blend(s2_, s1_, gain);
     ++updates_;
-    return true;
+    return 1;
   }
 
   static bool finite(const ExternalForces<S>& f) noexcept {
@@ -171,7 +223,10 @@ class DisturbanceObserver {
   bool valid_ = false;
   ExternalForces<S> s1_{}, s2_{};
   StateVec x_prev_ = StateVec::Zero();
-  InputVec u_prev_ = InputVec::Zero();
+  InputVec history_[kMaxObserverDelaySteps + 1] = {};  ///< history_[i]: the command i calls ago
+  int commands_ = 0;                                   ///< valid entries of history_
+  InputVec rotor_ = InputVec::Zero();                  ///< the lagged rotor speeds
+  bool have_rotor_ = false;
   double t_prev_ = 0.0;
   bool have_prev_ = false;
   bool have_command_ = false;

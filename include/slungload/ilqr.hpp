@@ -315,135 +315,7 @@ class Ilqr {
 
   /// Optimises the controls from the initial state x0, warm-started from the stored control
   /// sequence. Allocation free, exception free.
-  IlqrStatus solve(const StateVec& x0) {
-    const typename Clock::time_point t_solve = Clock::now();
-    stats_ = IlqrSolveStats{};
-    num_iter_stats_ = 0;
-    if (horizon_ < 1) return finish(IlqrStatus::kNotReserved, t_solve);
-    if (!options_valid_) return finish(IlqrStatus::kInvalidInput, t_solve);
-    if (!x0.allFinite()) return finish(IlqrStatus::kNonFinite, t_solve);
-    x0_ = x0;
-    for (int t = 0; t < horizon_; ++t) clamp_input(u_[idx(t)]);
-    cost_ = rollout_open_loop();
-    cached_from_ = horizon_;
-    ++stats_.rollouts;
-    stats_.initial_cost = cost_;
-    if (!std::isfinite(cost_)) return finish(IlqrStatus::kNonFinite, t_solve);
-
-    double mu = options_.mu_init;
-    double dmu = 1.0;
-    bool cost_converged = false;  // previous accepted step decreased J by < tolerance
-    bool stepped = false;         // trajectory changed since the last backward pass
-    for (int iter = 0;; ++iter) {
-      IlqrIterationStats it;
-      it.iteration = iter;
-      const typename Clock::time_point t_iter = Clock::now();
-      // 1. backward pass, restarted with a larger mu until it succeeds
-      // A predicted change -dJ(1) below -floor is an increase predicted by the LQ model (floor:
-      // the round-off of J itself, or the cost tolerance if larger).
-      const Scalar increase_floor =
-          std::max(static_cast<Scalar>(options_.cost_tolerance),
-                   Scalar(64) * std::numeric_limits<Scalar>::epsilon()) *
-          std::abs(cost_);
-      BackwardResult bw;
-      Scalar expected_full = Scalar(0);
-      const long lin_before = stats_.linearizations;
-      for (;;) {
-        ++stats_.backward_passes;
-        bw = backward_pass(mu, iter < options_.unconstrained_warmup);
-        bool predicted_increase = false;
-        if (bw.ok) {
-          expected_full = -(bw.dV1 + bw.dV2);
-          if (expected_full >= -increase_floor) break;
-          predicted_increase = true;
-        }
-        if (bw.non_finite) return finish(IlqrStatus::kNonFinite, t_solve);
-        ++it.backward_restarts;
-        increase_mu(mu, dmu);
-        if (mu > options_.mu_max)
-          return finish(predicted_increase ? IlqrStatus::kPredictedIncrease
-                                           : IlqrStatus::kBackwardPassFailed,
-                        t_solve);
-      }
-      stepped = false;
-      stats_.final_feedforward_norm = bw.feedforward_norm;
-      stats_.final_mu = mu;
-      const typename Clock::time_point t_bw = Clock::now();
-      it.linearizations = static_cast<int>(stats_.linearizations - lin_before);
-      it.backward_time_s = seconds(t_iter, t_bw);
-      it.mu = mu;
-      it.feedforward_norm = bw.feedforward_norm;
-      it.clamped_inputs = bw.clamped;
-      it.cost = static_cast<double>(cost_);
-      it.expected_decrease = static_cast<double>(expected_full);
-      // 2. convergence tests on the fresh backward pass
-      const bool small_step =
-          static_cast<double>(bw.feedforward_norm) <= options_.converged_feedforward_max;
-      IlqrConvergence conv = IlqrConvergence::kNone;
-      if (cost_converged && small_step)
-        conv = IlqrConvergence::kCostDecrease;
-      else if (static_cast<double>(bw.feedforward_norm) <= options_.feedforward_tolerance &&
-               mu <= options_.convergence_mu_max)
-        conv = IlqrConvergence::kFeedforward;
-      else if (std::abs(static_cast<double>(expected_full)) <=
-                   options_.cost_tolerance * std::abs(static_cast<double>(cost_)) &&
-               small_step)
-        conv = IlqrConvergence::kExpectedDecrease;
-      if (conv != IlqrConvergence::kNone) {
-        stats_.convergence = conv;
-        it.time_s = seconds(t_iter, Clock::now());
-        if (!record(it)) return finish(IlqrStatus::kAborted, t_solve);
-        return finish(IlqrStatus::kConverged, t_solve);
-      }
-      if (iter >= options_.max_iterations) {  // only reached through the gain refresh
-        it.time_s = seconds(t_iter, Clock::now());
-        if (!record(it)) return finish(IlqrStatus::kAborted, t_solve);
-        return finish(IlqrStatus::kIterationLimit, t_solve);
-      }
-      // 3. forward pass with backtracking line search
-      Scalar alpha = Scalar(1);
-      const Scalar ls_factor = static_cast<Scalar>(options_.ls_factor);
-      const Scalar armijo = static_cast<Scalar>(options_.armijo);
-      for (int ls = 0; ls < options_.max_line_search; ++ls, alpha *= ls_factor) {
-        const Scalar J_trial = rollout_closed_loop(alpha);
-        ++stats_.rollouts;
-        ++it.line_search_trials;
-        const Scalar expected = -(alpha * bw.dV1 + alpha * alpha * bw.dV2);
-        const Scalar actual = cost_ - J_trial;
-        it.expected_decrease = static_cast<double>(expected);
-        if (std::isfinite(J_trial) && actual > Scalar(0) && actual >= armijo * expected) {
-          x_.swap(x_trial_);
-          u_.swap(u_trial_);
-          it.accepted = true;
-          it.alpha = static_cast<double>(alpha);
-          it.cost_decrease = static_cast<double>(actual);
-          // only a full step says the model has nothing left to give
-          cost_converged = ls == 0 && static_cast<double>(actual) <
-                                          options_.cost_tolerance *
-                                              std::abs(static_cast<double>(cost_));
-          cost_ = J_trial;
-          cached_from_ = horizon_;  // new trajectory: its linearisation is not cached yet
-          stepped = true;
-          break;
-        }
-      }
-      it.cost = static_cast<double>(cost_);
-      const typename Clock::time_point t_fw = Clock::now();
-      it.forward_time_s = seconds(t_bw, t_fw);
-      it.time_s = seconds(t_iter, t_fw);
-      if (it.accepted) {
-        decrease_mu(mu, dmu);
-      } else {
-        increase_mu(mu, dmu);
-      }
-      if (!record(it)) return finish(IlqrStatus::kAborted, t_solve);
-      if (!it.accepted && mu > options_.mu_max) return finish(IlqrStatus::kNoDescent, t_solve);
-      // Last forward pass: stop here, or go round once more for the gain refresh (the loop
-      // then ends after the backward pass, at the check iter >= max_iterations above).
-      if (iter + 1 >= options_.max_iterations && !(options_.refresh_gains && stepped))
-        return finish(IlqrStatus::kIterationLimit, t_solve);
-    }
-  }
+  IlqrStatus solve(const StateVec& x0);  // defined below the class
 
   /// Building blocks of solve(), public for tools and benchmarks (allocation free):
   /// rollout() simulates the stored controls open loop from x0 (clamped to the bounds) and
@@ -891,4 +763,147 @@ class Ilqr {
   void* callback_data_ = nullptr;
 };
 
+// solve() out of the class: not inline, so that with SLUNGLOAD_EXTERN_TEMPLATES
+// (the end of this file; src/instances) a translation unit does not instantiate it for the instances
+// compiled once in the build's slungload_instances library.
+template <class Model, class Storage, class Clock>
+IlqrStatus Ilqr<Model, Storage, Clock>::solve(const StateVec& x0) {
+  const typename Clock::time_point t_solve = Clock::now();
+  stats_ = IlqrSolveStats{};
+  num_iter_stats_ = 0;
+  if (horizon_ < 1) return finish(IlqrStatus::kNotReserved, t_solve);
+  if (!options_valid_) return finish(IlqrStatus::kInvalidInput, t_solve);
+  if (!x0.allFinite()) return finish(IlqrStatus::kNonFinite, t_solve);
+  x0_ = x0;
+  for (int t = 0; t < horizon_; ++t) clamp_input(u_[idx(t)]);
+  cost_ = rollout_open_loop();
+  cached_from_ = horizon_;
+  ++stats_.rollouts;
+  stats_.initial_cost = cost_;
+  if (!std::isfinite(cost_)) return finish(IlqrStatus::kNonFinite, t_solve);
+
+  double mu = options_.mu_init;
+  double dmu = 1.0;
+  bool cost_converged = false;  // previous accepted step decreased J by < tolerance
+  bool stepped = false;         // trajectory changed since the last backward pass
+  for (int iter = 0;; ++iter) {
+    IlqrIterationStats it;
+    it.iteration = iter;
+    const typename Clock::time_point t_iter = Clock::now();
+    // 1. backward pass, restarted with a larger mu until it succeeds
+    // A predicted change -dJ(1) below -floor is an increase predicted by the LQ model (floor:
+    // the round-off of J itself, or the cost tolerance if larger).
+    const Scalar increase_floor =
+        std::max(static_cast<Scalar>(options_.cost_tolerance),
+                 Scalar(64) * std::numeric_limits<Scalar>::epsilon()) *
+        std::abs(cost_);
+    BackwardResult bw;
+    Scalar expected_full = Scalar(0);
+    const long lin_before = stats_.linearizations;
+    for (;;) {
+      ++stats_.backward_passes;
+      bw = backward_pass(mu, iter < options_.unconstrained_warmup);
+      bool predicted_increase = false;
+      if (bw.ok) {
+        expected_full = -(bw.dV1 + bw.dV2);
+        if (expected_full >= -increase_floor) break;
+        predicted_increase = true;
+      }
+      if (bw.non_finite) return finish(IlqrStatus::kNonFinite, t_solve);
+      ++it.backward_restarts;
+      increase_mu(mu, dmu);
+      if (mu > options_.mu_max)
+        return finish(predicted_increase ? IlqrStatus::kPredictedIncrease
+                                         : IlqrStatus::kBackwardPassFailed,
+                      t_solve);
+    }
+    stepped = false;
+    stats_.final_feedforward_norm = bw.feedforward_norm;
+    stats_.final_mu = mu;
+    const typename Clock::time_point t_bw = Clock::now();
+    it.linearizations = static_cast<int>(stats_.linearizations - lin_before);
+    it.backward_time_s = seconds(t_iter, t_bw);
+    it.mu = mu;
+    it.feedforward_norm = bw.feedforward_norm;
+    it.clamped_inputs = bw.clamped;
+    it.cost = static_cast<double>(cost_);
+    it.expected_decrease = static_cast<double>(expected_full);
+    // 2. convergence tests on the fresh backward pass
+    const bool small_step =
+        static_cast<double>(bw.feedforward_norm) <= options_.converged_feedforward_max;
+    IlqrConvergence conv = IlqrConvergence::kNone;
+    if (cost_converged && small_step)
+      conv = IlqrConvergence::kCostDecrease;
+    else if (static_cast<double>(bw.feedforward_norm) <= options_.feedforward_tolerance &&
+             mu <= options_.convergence_mu_max)
+      conv = IlqrConvergence::kFeedforward;
+    else if (std::abs(static_cast<double>(expected_full)) <=
+                 options_.cost_tolerance * std::abs(static_cast<double>(cost_)) &&
+             small_step)
+      conv = IlqrConvergence::kExpectedDecrease;
+    if (conv != IlqrConvergence::kNone) {
+      stats_.convergence = conv;
+      it.time_s = seconds(t_iter, Clock::now());
+      if (!record(it)) return finish(IlqrStatus::kAborted, t_solve);
+      return finish(IlqrStatus::kConverged, t_solve);
+    }
+    if (iter >= options_.max_iterations) {  // only reached through the gain refresh
+      it.time_s = seconds(t_iter, Clock::now());
+      if (!record(it)) return finish(IlqrStatus::kAborted, t_solve);
+      return finish(IlqrStatus::kIterationLimit, t_solve);
+    }
+    // 3. forward pass with backtracking line search
+    Scalar alpha = Scalar(1);
+    const Scalar ls_factor = static_cast<Scalar>(options_.ls_factor);
+    const Scalar armijo = static_cast<Scalar>(options_.armijo);
+    for (int ls = 0; ls < options_.max_line_search; ++ls, alpha *= ls_factor) {
+      const Scalar J_trial = rollout_closed_loop(alpha);
+      ++stats_.rollouts;
+      ++it.line_search_trials;
+      const Scalar expected = -(alpha * bw.dV1 + alpha * alpha * bw.dV2);
+      const Scalar actual = cost_ - J_trial;
+      it.expected_decrease = static_cast<double>(expected);
+      if (std::isfinite(J_trial) && actual > Scalar(0) && actual >= armijo * expected) {
+        x_.swap(x_trial_);
+        u_.swap(u_trial_);
+        it.accepted = true;
+        it.alpha = static_cast<double>(alpha);
+        it.cost_decrease = static_cast<double>(actual);
+        // only a full step says the model has nothing left to give
+        cost_converged = ls == 0 && static_cast<double>(actual) <
+                                        options_.cost_tolerance *
+                                            std::abs(static_cast<double>(cost_));
+        cost_ = J_trial;
+        cached_from_ = horizon_;  // new trajectory: its linearisation is not cached yet
+        stepped = true;
+        break;
+      }
+    }
+    it.cost = static_cast<double>(cost_);
+    const typename Clock::time_point t_fw = Clock::now();
+    it.forward_time_s = seconds(t_bw, t_fw);
+    it.time_s = seconds(t_iter, t_fw);
+    if (it.accepted) {
+      decrease_mu(mu, dmu);
+    } else {
+      increase_mu(mu, dmu);
+    }
+    if (!record(it)) return finish(IlqrStatus::kAborted, t_solve);
+    if (!it.accepted && mu > options_.mu_max) return finish(IlqrStatus::kNoDescent, t_solve);
+    // Last forward pass: stop here, or go round once more for the gain refresh (the loop
+    // then ends after the backward pass, at the check iter >= max_iterations above).
+    if (iter + 1 >= options_.max_iterations && !(options_.refresh_gains && stepped))
+      return finish(IlqrStatus::kIterationLimit, t_solve);
+  }
+}
+
+
 }  // namespace slungload
+
+#ifdef SLUNGLOAD_EXTERN_TEMPLATES
+// The build's own targets (not consumers): the instance compiled once (src/instances).
+#include "slungload/discrete.hpp"
+namespace slungload {
+extern template class Ilqr<SlungLoadDiscrete>;
+}  // namespace slungload
+#endif

@@ -11,7 +11,9 @@
 //      (the trim input before any plan); then, with feedback_warm_start (the default), the
 //      controls are replaced by the shifted plan's feedback law rolled out from x on the model
 //      (feedback_warm_start() below: the open-loop rollout from an off-plan state diverges)
-//   2. references xref_i = reference_state(reference(t - t_start + i h), x_trim), i = 0 .. H
+//   2. references xref_i = reference_state(reference(t - t_start + i h), x_trim), i = 0 .. H,
+//      input references u_trim (reference_shape kTrim), or both the quasi-static ones of the
+//      path's acceleration at each knot (kQuasiStatic, reference_shape.hpp)
 //   3. `iterations` iLQR iterations from x (ilqr.hpp solve with max_iterations = iterations,
 //      refresh_gains = false: one backward pass per iteration, the gains of the last backward
 //      pass, as a real-time iteration does)
@@ -56,9 +58,9 @@
 //   d_hat(t) = estimate after the measurement x(t);  the model the replan solves on is
 //   x_{i+1} = f(x_i, u_i; d_hat(t))   (d_hat held constant over the horizon)
 // so the plan (and its feedback law) counters the estimated force; the reference states and
-// the input reference stay the nominal trim's. A rejected measurement restarts the residual
-// (the estimate is kept); a non-finite residual is rejected by the observer; reset() clears
-// the estimate. The observer costs one acceleration and one mass matrix per call.
+// input references are the reference shape's (no steady-state target for the force). A
+// rejected measurement restarts the residual (the estimate is kept); a non-finite residual
+// is rejected by the observer; reset() clears the estimate. The observer costs one acceleration and one mass matrix per call.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -104,6 +106,16 @@ struct MpcOptions {
   /// 0.1 s and 0.04 s better (0.04 s: 6 of the first 7 passed, rms 0.069-0.137 m).
   double disturbance_time_constant = 0.04;
   double disturbance_max_force = 3.0;      ///< [N] bound on each estimated force, > 0
+  /// The actuator the observer's prediction assumes (DisturbanceObserverOptions): the
+  /// command `disturbance_delay_steps` control periods late (0 .. kMaxObserverDelaySteps),
+  /// the rotor speeds lagging it with `disturbance_rotor_time_constant` [s] (0: instantly).
+  int disturbance_delay_steps = 0;
+  double disturbance_rotor_time_constant = 0.0;
+  /// The reference states and input references of the horizon (reference_shape.hpp):
+  /// kTrim, the trim's angles and rotor speeds beside the payload's path (the paper's choice),
+  /// or kQuasiStatic, the relative equilibrium of the path's acceleration at every knot
+  /// (models with params(), for the gravity; valid() is false otherwise).
+  ReferenceShape reference_shape = ReferenceShape::kTrim;
 };
 
 namespace detail {
@@ -116,6 +128,12 @@ struct HasExternalForces<
                        std::declval<const ExternalForces<typename M::Scalar>&>())),
                    decltype(std::declval<M&>().clear_external_forces()),
                    decltype(std::declval<const M&>().params())>> : std::true_type {};
+/// True for a model with params() (the slung-load model: gravity for the quasi-static shape).
+template <class M, class = void>
+struct HasParams : std::false_type {};
+template <class M>
+struct HasParams<M, std::void_t<decltype(std::declval<const M&>().params().gravity)>>
+    : std::true_type {};
 /// The observer slot of a model without external forces.
 struct NoDisturbanceObserver {};
 }  // namespace detail
@@ -170,6 +188,11 @@ class Mpc {
              std::isfinite(options.max_cost) && model.dt() > 0.0;
     if constexpr (kCanEstimateDisturbance)
       valid_ = valid_ && (!options.estimate_disturbance || observer_.valid());
+    if constexpr (detail::HasParams<Model>::value) {
+      gravity_ = model.params().gravity;
+    } else {
+      valid_ = valid_ && options.reference_shape == ReferenceShape::kTrim;
+    }
     const int H = solver_.horizon();
     px_.assign(static_cast<std::size_t>(H + 1), StateVec::Zero());
     pu_.assign(static_cast<std::size_t>(H), InputVec::Zero());
@@ -235,12 +258,7 @@ class Mpc {
 
   // ---- the controller interface -------------------------------------------------------------
   ControlStatus control(double t, const StateVec& x, const StateVec& x_ref,
-                        InputVec& u) noexcept {
-    const ControlStatus s = control_step(t, x, x_ref, u);
-    if constexpr (kCanEstimateDisturbance)
-      if (options_.estimate_disturbance) observer_.set_command(u);
-    return s;
-  }
+                        InputVec& u) noexcept;  // defined below the class
 
   // ---- results --------------------------------------------------------------------------------
   /// The disturbance estimate the last replan used (zero without estimation).
@@ -307,6 +325,8 @@ class Mpc {
       DisturbanceObserverOptions d;
       d.time_constant = o.disturbance_time_constant;
       d.max_force = o.disturbance_max_force;
+      d.delay_steps = o.disturbance_delay_steps;
+      d.rotor_time_constant = o.disturbance_rotor_time_constant;
       return Observer(model.params(), d);
     } else {
       (void)model;
@@ -359,8 +379,9 @@ class Mpc {
       solver_.set_controls(u_trim_);
     }
     // 2. references over the horizon
-    const bool ref_ok =
-        set_tracking_reference(solver_, *reference_, x_trim_ref_, u_trim_ref_, t - t_start_, h_);
+    const bool ref_ok = set_tracking_reference(solver_, *reference_, x_trim_ref_, u_trim_ref_,
+                                               t - t_start_, h_, options_.reference_shape,
+                                               gravity_);
     // 3. iterations
     const IlqrStatus st = ref_ok ? solver_.solve(x) : IlqrStatus::kNonFinite;
     stats_.last_solve = st;
@@ -485,6 +506,7 @@ class Mpc {
   InputVec warm_u_;
   StateVec wx_ = StateVec::Zero(), wxp_ = StateVec::Zero(), wxn_ = StateVec::Zero();  ///< warm start
   double t_start_ = 0.0;
+  double gravity_ = 0.0;  ///< the model's (quasi-static reference shape)
   double h_ = 0.01;
   long replan_every_ = 10;
   long calls_since_replan_ = 0;
@@ -498,4 +520,25 @@ class Mpc {
   MpcStats stats_;
 };
 
+// control() out of the class: not inline, so that with SLUNGLOAD_EXTERN_TEMPLATES
+// (the end of this file; src/instances) a translation unit does not instantiate the replan path for the
+// instance compiled once in the build's slungload_instances library.
+template <class Model, class Clock, class Storage>
+ControlStatus Mpc<Model, Clock, Storage>::control(double t, const StateVec& x,
+                                                  const StateVec& x_ref, InputVec& u) noexcept {
+  const ControlStatus s = control_step(t, x, x_ref, u);
+  if constexpr (kCanEstimateDisturbance)
+    if (options_.estimate_disturbance) observer_.set_command(u);
+  return s;
+}
+
+
 }  // namespace slungload
+
+#ifdef SLUNGLOAD_EXTERN_TEMPLATES
+// The build's own targets (not consumers): the instance compiled once (src/instances).
+#include "slungload/discrete.hpp"
+namespace slungload {
+extern template class Mpc<SlungLoadDiscrete>;
+}  // namespace slungload
+#endif

@@ -8,6 +8,7 @@
 // Solver: anything with horizon(), set_reference(t, x) and set_input_reference(u) (ilqr.hpp)
 // and a Scalar (double or float: the references are built in double and rounded to it).
 #include "slungload/reference.hpp"
+#include "slungload/reference_shape.hpp"
 #include "slungload/state.hpp"
 
 namespace slungload {
@@ -28,6 +29,29 @@ inline bool set_tracking_reference(Solver& solver, const PayloadReference& refer
     solver.set_reference(t, x_ref.template cast<typename Solver::Scalar>());
   }
   solver.set_input_reference(u_trim.template cast<typename Solver::Scalar>());
+  return true;
+}
+
+/// The same with a reference shape (reference_shape.hpp). kQuasiStatic: every knot's state
+/// and input reference are the quasi-static ones of the payload's acceleration there (angle
+/// rates by central differences over +-dt/2), a knot without that equilibrium the trim
+/// reference; `gravity` [m/s^2] is the model's. kTrim: the function above.
+template <class Solver>
+inline bool set_tracking_reference(Solver& solver, const PayloadReference& reference,
+                                   const VectorX& x_trim, const VectorU& u_trim, double t0,
+                                   double dt, ReferenceShape shape, double gravity) noexcept {
+  if (shape == ReferenceShape::kTrim)
+    return set_tracking_reference(solver, reference, x_trim, u_trim, t0, dt);
+  using S = typename Solver::Scalar;
+  VectorX x_ref;
+  VectorU u_ref;
+  for (int t = 0; t <= solver.horizon(); ++t) {
+    const double tt = t0 + static_cast<double>(t) * dt;
+    quasi_static_reference_state(reference, tt, 0.5 * dt, x_trim, u_trim, gravity, x_ref, u_ref);
+    if (!x_ref.allFinite() || !u_ref.allFinite()) return false;
+    solver.set_reference(t, x_ref.template cast<S>());
+    if (t < solver.horizon()) solver.set_input_reference(t, u_ref.template cast<S>());
+  }
   return true;
 }
 

@@ -35,7 +35,8 @@ std::unique_ptr<SlungLoadLqr> make_lqr(const io::ExperimentConfig& c, const trim
 std::unique_ptr<SlungLoadIlqr> solve_ilqr_plan(const io::ExperimentConfig& c,
                                                const trim::TrimResult& t,
                                                const PayloadReference& reference,
-                                               const VectorX& x0, IlqrProgressCallback progress) {
+                                               const VectorX& x0, IlqrProgressCallback progress,
+                                               WarmStartResult* warm_start) {
   const DiscreteMethod method = method_of(c.ilqr.discretisation);
   const SlungLoadDiscrete model(c.params, c.dt, method);
   const int steps = static_cast<int>(std::lround(c.duration / c.dt));
@@ -66,6 +67,10 @@ std::unique_ptr<SlungLoadIlqr> solve_ilqr_plan(const io::ExperimentConfig& c,
       throw SetupError("ilqr: the LQR of the warm start could not be designed");
     const WarmStartResult ws = closed_loop_warm_start(*solver, model, *lqr, x0, c.dt);
     warm = ws.ok && ws.max_error_inf < 1e3;  // else the LQR cannot follow: start from the trim
+    if (warm_start != nullptr) {
+      *warm_start = ws;
+      warm_start->ok = warm;
+    }
   }
   if (!warm) solver->set_controls(t.u);
   if (progress != nullptr) solver->set_progress_callback(progress);
@@ -82,8 +87,10 @@ std::unique_ptr<SlungLoadMpc> make_mpc(const io::ExperimentConfig& c, const trim
                                        const SlungLoadLqr* fallback) {
   const io::MpcSettings& ms = c.mpc;
   const SlungLoadDiscrete knot_model(c.params, ms.knot_dt, method_of(ms.discretisation));
-  const MatrixXX Q = state_weight_matrix(c.weights);
-  const Eigen::Matrix<double, kNu, kNu> R = input_weight_matrix(c.weights);
+  TrackingWeights w = c.weights;  // the MPC's own payload position weight ([mpc])
+  w.payload_position = ms.payload_position_weight;
+  const MatrixXX Q = state_weight_matrix(w);
+  const Eigen::Matrix<double, kNu, kNu> R = input_weight_matrix(w);
   MatrixXX Qf = Q;
   {
     auto dare = std::make_unique<SlungLoadDareSolver>();
@@ -97,6 +104,13 @@ std::unique_ptr<SlungLoadMpc> make_mpc(const io::ExperimentConfig& c, const trim
   mo.control_dt = c.dt;
   mo.iterations = ms.iterations;
   mo.deadline = ms.replan_period;
+  mo.reference_shape = ms.reference_shape == "quasi_static" ? ReferenceShape::kQuasiStatic
+                                                             : ReferenceShape::kTrim;
+  mo.estimate_disturbance = ms.estimate_disturbance;
+  mo.disturbance_time_constant = ms.disturbance_time_constant;
+  mo.disturbance_max_force = ms.disturbance_max_force;
+  mo.disturbance_delay_steps = ms.disturbance_delay_steps;
+  mo.disturbance_rotor_time_constant = ms.disturbance_rotor_time_constant;
   auto mpc = std::make_unique<SlungLoadMpc>(knot_model, mo);
   if (!mpc->valid()) throw SetupError("mpc: invalid options");
   if (!mpc->set_weights(Q, R, Qf)) throw SetupError("mpc: invalid weights");

@@ -7,6 +7,7 @@
 
 #include "config.hpp"
 #include "reference_factory.hpp"
+#include "slungload/ilqr_warm_start.hpp"
 #include "slungload/slungload.hpp"
 #include "slungload/trim/trim.hpp"
 
@@ -30,12 +31,15 @@ std::unique_ptr<SlungLoadLqr> make_lqr(const io::ExperimentConfig& c, const trim
 
 /// The offline iLQR plan of the configured reference from x0 over c.duration ([ilqr]:
 /// terminal weight, LQR warm start or trim start). Returns the solved solver; throws
-/// SetupError if the plan cannot be flown (arm() would refuse it). `progress` may be null.
+/// SetupError if the plan cannot be flown (arm() would refuse it). `progress` may be null;
+/// `warm_start` (may be null) receives the LQR warm start's result (initialization "lqr";
+/// ok false when it diverged and the solve started from the trim controls).
 std::unique_ptr<SlungLoadIlqr> solve_ilqr_plan(const io::ExperimentConfig& c,
                                                const trim::TrimResult& t,
                                                const PayloadReference& reference,
                                                const VectorX& x0,
-                                               IlqrProgressCallback progress = nullptr);
+                                               IlqrProgressCallback progress = nullptr,
+                                               WarmStartResult* warm_start = nullptr);
 
 /// The MPC of [mpc] on the nominal model, with its terminal weight (P_inf of the DARE at the
 /// knot period), input bounds, the reference and `fallback` (may be null; must outlive it).

@@ -11,6 +11,8 @@
 
 #include <toml++/toml.h>
 
+#include "slungload/disturbance_observer.hpp"  // kMaxObserverDelaySteps
+
 namespace slungload::io {
 namespace {
 
@@ -222,12 +224,23 @@ ExperimentConfig from_table(const toml::table& root, const std::filesystem::path
   }
   if (const auto* t = sub(root, "", "mpc")) {
     const std::string p = "mpc.";
-    check_keys(*t, p, {"horizon", "knot_dt", "replan_period", "iterations", "discretisation"});
+    check_keys(*t, p,
+               {"horizon", "knot_dt", "replan_period", "iterations", "discretisation",
+                "reference_shape", "payload_position_weight", "estimate_disturbance", "disturbance_time_constant",
+                "disturbance_max_force", "disturbance_delay_steps",
+                "disturbance_rotor_time_constant"});
     read(*t, p, "horizon", c.mpc.horizon);
     read(*t, p, "knot_dt", c.mpc.knot_dt);
     read(*t, p, "replan_period", c.mpc.replan_period);
     read(*t, p, "iterations", c.mpc.iterations);
     read(*t, p, "discretisation", c.mpc.discretisation);
+    read(*t, p, "reference_shape", c.mpc.reference_shape);
+    read(*t, p, "payload_position_weight", c.mpc.payload_position_weight);
+    read(*t, p, "estimate_disturbance", c.mpc.estimate_disturbance);
+    read(*t, p, "disturbance_time_constant", c.mpc.disturbance_time_constant);
+    read(*t, p, "disturbance_max_force", c.mpc.disturbance_max_force);
+    read(*t, p, "disturbance_delay_steps", c.mpc.disturbance_delay_steps);
+    read(*t, p, "disturbance_rotor_time_constant", c.mpc.disturbance_rotor_time_constant);
   }
   validate(c);
   return c;
@@ -586,6 +599,24 @@ void validate(const ExperimentConfig& c) {
   require(c.mpc.iterations >= 1 && c.mpc.iterations <= 100, "mpc.iterations",
           "must be in [1, 100]");
   require_one_of(c.mpc.discretisation, kDiscretisations, "mpc.discretisation");
+  static constexpr const char* kReferenceShapes[] = {"trim", "quasi_static"};
+  require_one_of(c.mpc.reference_shape, kReferenceShapes, "mpc.reference_shape");
+  require(std::isfinite(c.mpc.payload_position_weight) && c.mpc.payload_position_weight > 0.0,
+          "mpc.payload_position_weight", "must be finite and > 0");
+  require(std::isfinite(c.mpc.disturbance_time_constant) &&
+              c.mpc.disturbance_time_constant > 0.0 && c.mpc.disturbance_time_constant <= 100.0,
+          "mpc.disturbance_time_constant", "must be in (0, 100] s");
+  require(std::isfinite(c.mpc.disturbance_max_force) && c.mpc.disturbance_max_force > 0.0 &&
+              c.mpc.disturbance_max_force <= 1e3,
+          "mpc.disturbance_max_force", "must be in (0, 1000] N");
+  require(c.mpc.disturbance_delay_steps >= 0 &&
+              c.mpc.disturbance_delay_steps <= kMaxObserverDelaySteps,
+          "mpc.disturbance_delay_steps",
+          "must be in [0, " + std::to_string(kMaxObserverDelaySteps) + "]");
+  require(std::isfinite(c.mpc.disturbance_rotor_time_constant) &&
+              c.mpc.disturbance_rotor_time_constant >= 0.0 &&
+              c.mpc.disturbance_rotor_time_constant <= 1.0,
+          "mpc.disturbance_rotor_time_constant", "must be in [0, 1] s");
   {
     const double n = std::round(c.mpc.replan_period / c.dt);
     require(std::isfinite(c.mpc.replan_period) && c.mpc.replan_period > 0.0 && n >= 1.0 &&
@@ -642,7 +673,14 @@ nlohmann::json to_json(const ExperimentConfig& c) {
               {"knot_dt", c.mpc.knot_dt},
               {"replan_period", c.mpc.replan_period},
               {"iterations", c.mpc.iterations},
-              {"discretisation", c.mpc.discretisation}};
+              {"discretisation", c.mpc.discretisation},
+              {"reference_shape", c.mpc.reference_shape},
+              {"payload_position_weight", c.mpc.payload_position_weight},
+              {"estimate_disturbance", c.mpc.estimate_disturbance},
+              {"disturbance_time_constant", c.mpc.disturbance_time_constant},
+              {"disturbance_max_force", c.mpc.disturbance_max_force},
+              {"disturbance_delay_steps", c.mpc.disturbance_delay_steps},
+              {"disturbance_rotor_time_constant", c.mpc.disturbance_rotor_time_constant}};
   j["duration_s"] = c.duration;
   j["dt_s"] = c.dt;
   return j;

@@ -54,6 +54,18 @@ struct MpcSettings {
   double replan_period = 0.01;  ///< [s], a whole number of dt
   int iterations = 1;           ///< iLQR iterations per replan
   std::string discretisation = "semi_implicit_euler";  ///< or "rk4"
+  /// "trim" | "quasi_static": the horizon's reference angles and rotor speeds
+  /// (mpc.hpp MpcOptions::reference_shape)
+  std::string reference_shape = "trim";
+  /// Q on the payload position in the MPC's cost (and its DARE terminal weight); the other
+  /// state weights and R are [weights]. [weights] payload_position stays the LQR's and the
+  /// offline iLQR's (the paper's comparison). README, "Robustness": why the MPC's is higher.
+  double payload_position_weight = 3000.0;
+  bool estimate_disturbance = true;        ///< the offset-free MPC (disturbance_observer.hpp)
+  double disturbance_time_constant = 0.04; ///< [s] the observer's tau, > 0
+  double disturbance_max_force = 3.0;      ///< [N] bound on each estimated force, > 0
+  int disturbance_delay_steps = 0;         ///< the observer's assumed command delay [dt]
+  double disturbance_rotor_time_constant = 0.0;  ///< [s] its assumed rotor lag
 };
 
 /// Which payload reference the experiment tracks.

@@ -1,0 +1,8 @@
+// The DARE of the slung load (26 states, 8 inputs) in double. See CMakeLists.txt.
+#include "slungload/dare.hpp"
+#include "slungload/state.hpp"
+
+namespace slungload {
+static_assert(kNx == 26 && kNu == 8, "dare.hpp declares DareSolver<26, 8, double> extern");
+template class DareSolver<kNx, kNu, double>;
+}  // namespace slungload

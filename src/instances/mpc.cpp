@@ -1,0 +1,7 @@
+// The MPC on the double slung-load model (steady clock, dynamic storage). See CMakeLists.txt.
+#include "slungload/discrete.hpp"
+#include "slungload/mpc.hpp"
+
+namespace slungload {
+template class Mpc<SlungLoadDiscrete>;
+}  // namespace slungload
