@@ -14,6 +14,8 @@
 # LDFLAGS reach the consumer_package test, which configures a downstream project against the
 # installed (sanitized) libraries and so must link the sanitizer runtimes as well.
 #
+# Scaled: campaign_soak_short flies 30 s here instead of 60 (SLUNGLOAD_SOAK_SHORT_SECONDS:
+# three 10-s windows, every check; the 60 s flight took over 15 min under the sanitizers).
 # Excluded from the run, and only these (ctest -E below):
 #   embedded_firmware, embedded_target_vs_host: the first cross-compiles the Cortex-M7
 #   program with arm-none-eabi-gcc and runs it under QEMU (scripts/embedded.sh), the second
@@ -49,7 +51,8 @@ cmake -S "$here" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release \
   -DCMAKE_CXX_FLAGS="$san" -DCMAKE_CXX_FLAGS_RELEASE="-O1 -gline-tables-only -DNDEBUG" \
   -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" \
   -DSLUNGLOAD_WITH_SUNDIALS=ON -DSLUNGLOAD_WITH_IPOPT=ON -DSLUNGLOAD_BUILD_APPS=ON \
-  -DSLUNGLOAD_BUILD_TESTS=ON -DSLUNGLOAD_BUILD_BENCH=OFF -DSLUNGLOAD_FUZZ=ON > /dev/null
+  -DSLUNGLOAD_BUILD_TESTS=ON -DSLUNGLOAD_BUILD_BENCH=OFF -DSLUNGLOAD_FUZZ=ON \
+  -DSLUNGLOAD_SOAK_SHORT_SECONDS=30 > /dev/null
 cmake --build "$build" -j "$jobs" ${targets[@]+"${targets[@]}"}
 t1=$(date +%s)
 echo "sanitize: build $((t1 - t0)) s" >&2

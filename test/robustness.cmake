@@ -7,15 +7,19 @@ if(TARGET campaign AND SLUNGLOAD_BASH)
   add_test(NAME campaign_cli
     COMMAND ${SLUNGLOAD_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/test_campaign.sh
             $<TARGET_FILE:campaign> ${CMAKE_CURRENT_BINARY_DIR}/campaign_cli)
-  set_tests_properties(campaign_cli PROPERTIES TIMEOUT 900 LABELS apps)
+  # COST: started first by a parallel ctest (the longest tests; under the sanitizers minutes)
+  set_tests_properties(campaign_cli PROPERTIES TIMEOUT 1500 COST 1000 LABELS apps)
 endif()
 
 # The soak check, short: 60 s of MPC flight (5 s hover, then the figure-eight) in a 2 m/s
 # wind with gusts, 10-s windows; campaign soak exits 1 when a check fails (an allocation in
 # a control call, memory growth, drift, an incomplete flight). The hour: README.
+# SLUNGLOAD_SOAK_SHORT_SECONDS: scripts/sanitize.sh flies 30 s (three windows, every check;
+# the 60 s flight took over 15 min under ASan+UBSan at -O1 on the loaded 2-core machine).
+set(SLUNGLOAD_SOAK_SHORT_SECONDS 60 CACHE STRING "Flight time of the campaign_soak_short test [s]")
 if(TARGET campaign)
   add_test(NAME campaign_soak_short
-    COMMAND campaign soak --duration 60 --hover 5 --window 10 --quiet
+    COMMAND campaign soak --duration ${SLUNGLOAD_SOAK_SHORT_SECONDS} --hover 5 --window 10 --quiet
             --out ${CMAKE_CURRENT_BINARY_DIR}/campaign_soak_short)
-  set_tests_properties(campaign_soak_short PROPERTIES TIMEOUT 900 LABELS apps)
+  set_tests_properties(campaign_soak_short PROPERTIES TIMEOUT 1500 COST 1000 LABELS apps)
 endif()
