@@ -50,6 +50,11 @@ struct Fixture {
   std::unique_ptr<SlMpc> make_mpc(const PayloadReference& ref, int horizon = 100) const {
     MpcOptions o;
     o.horizon = horizon;
+    return make_mpc(ref, o);
+  }
+  /// The MPC with options `o`, the stage weights, the terminal weight Qf, the rotor bounds,
+  /// the reference from the trim and the LQR fallback.
+  std::unique_ptr<SlMpc> make_mpc(const PayloadReference& ref, const MpcOptions& o) const {
     auto m = std::make_unique<SlMpc>(knot_model, o);
     const TrackingWeights w;
     EXPECT_TRUE(m->set_weights(state_weight_matrix(w), input_weight_matrix(w), Qf));
@@ -109,13 +114,7 @@ TEST(Mpc, TheQuasiStaticReferenceTracksTheFigureEightCloserThanTheTrimReference)
   for (int shape = 0; shape < 2; ++shape) {
     MpcOptions o;
     o.reference_shape = shape == 1 ? ReferenceShape::kQuasiStatic : ReferenceShape::kTrim;
-    auto mpc = std::make_unique<SlMpc>(f.knot_model, o);
-    const TrackingWeights w;
-    ASSERT_TRUE(mpc->set_weights(state_weight_matrix(w), input_weight_matrix(w), f.Qf));
-    ASSERT_TRUE(mpc->set_input_bounds(VectorU::Constant(f.p.rotor_speed_min),
-                                      VectorU::Constant(f.p.rotor_speed_max)));
-    mpc->set_reference(eight, f.tr.x, f.tr.u);
-    mpc->set_fallback(&f.lqr);
+    auto mpc = f.make_mpc(eight, o);
     ASSERT_TRUE(mpc->valid());
     const ClosedLoopMetrics m = fly(f, *mpc, eight, 6.0, f.tr.x);
     rms[shape] = m.rms_error_m;
@@ -529,13 +528,7 @@ TEST(OffsetFree, EstimationRemovesTheSteadyHoverOffsetUnderConstantWind) {
     MpcOptions o;
     o.horizon = 50;
     o.estimate_disturbance = with == 1;
-    auto mpc = std::make_unique<SlMpc>(f.knot_model, o);
-    const TrackingWeights w;
-    ASSERT_TRUE(mpc->set_weights(state_weight_matrix(w), input_weight_matrix(w), f.Qf));
-    ASSERT_TRUE(mpc->set_input_bounds(VectorU::Constant(f.p.rotor_speed_min),
-                                      VectorU::Constant(f.p.rotor_speed_max)));
-    mpc->set_reference(hover, f.tr.x, f.tr.u);
-    mpc->set_fallback(&f.lqr);
+    auto mpc = f.make_mpc(hover, o);
     ASSERT_TRUE(mpc->valid());
     const auto c = [&](double t, const VectorX& xm, VectorU& u) {
       EXPECT_TRUE(nominal(mpc->control(t, xm, f.tr.x, u)));
