@@ -384,8 +384,8 @@ class DareSolver {
 };
 
 // The heavy members out of the class: not inline, so that with SLUNGLOAD_EXTERN_TEMPLATES
-// (the end of this file; src/instances) a translation unit does not instantiate them for the instances
-// compiled once in the build's slungload_instances library.
+// (the end of this file; src/instances) a translation unit does not instantiate them for
+// the instance compiled once in the build's slungload_instances library.
 template <int N, int M, typename S>
 DareStatus DareSolver<N, M, S>::solve(const MatN& A, const MatNM& B, const MatN& Q,
                                       const MatM& R, Result& out) noexcept {

@@ -426,8 +426,8 @@ class BasicSlungLoadDiscrete {
 };
 
 // The two linearisations out of the class: not inline, so that with
-// SLUNGLOAD_EXTERN_TEMPLATES (the end of this file; src/instances) a translation unit does not instantiate
-// them for the instances compiled once in the build's slungload_instances library.
+// SLUNGLOAD_EXTERN_TEMPLATES (the end of this file; src/instances) a translation unit does not
+// instantiate them for the instances compiled once in the build's slungload_instances library.
 template <typename S>
 void BasicSlungLoadDiscrete<S>::linearize_to_cache(const StateVec& x, const InputVec& u,
                                                    StateVec& x_next,

@@ -764,8 +764,8 @@ class Ilqr {
 };
 
 // solve() out of the class: not inline, so that with SLUNGLOAD_EXTERN_TEMPLATES
-// (the end of this file; src/instances) a translation unit does not instantiate it for the instances
-// compiled once in the build's slungload_instances library.
+// (the end of this file; src/instances) a translation unit does not instantiate it for the
+// instance compiled once in the build's slungload_instances library.
 template <class Model, class Storage, class Clock>
 IlqrStatus Ilqr<Model, Storage, Clock>::solve(const StateVec& x0) {
   const typename Clock::time_point t_solve = Clock::now();

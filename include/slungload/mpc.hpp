@@ -60,7 +60,8 @@
 // so the plan (and its feedback law) counters the estimated force; the reference states and
 // input references are the reference shape's (no steady-state target for the force). A
 // rejected measurement restarts the residual (the estimate is kept); a non-finite residual
-// is rejected by the observer; reset() clears the estimate. The observer costs one acceleration and one mass matrix per call.
+// is rejected by the observer; reset() clears the estimate. The observer costs one
+// acceleration and one mass matrix per call.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -521,8 +522,8 @@ class Mpc {
 };
 
 // control() out of the class: not inline, so that with SLUNGLOAD_EXTERN_TEMPLATES
-// (the end of this file; src/instances) a translation unit does not instantiate the replan path for the
-// instance compiled once in the build's slungload_instances library.
+// (the end of this file; src/instances) a translation unit does not instantiate the replan
+// path for the instance compiled once in the build's slungload_instances library.
 template <class Model, class Clock, class Storage>
 ControlStatus Mpc<Model, Clock, Storage>::control(double t, const StateVec& x,
                                                   const StateVec& x_ref, InputVec& u) noexcept {
@@ -531,7 +532,6 @@ ControlStatus Mpc<Model, Clock, Storage>::control(double t, const StateVec& x,
     if (options_.estimate_disturbance) observer_.set_command(u);
   return s;
 }
-
 
 }  // namespace slungload
 

@@ -226,8 +226,8 @@ ExperimentConfig from_table(const toml::table& root, const std::filesystem::path
     const std::string p = "mpc.";
     check_keys(*t, p,
                {"horizon", "knot_dt", "replan_period", "iterations", "discretisation",
-                "reference_shape", "payload_position_weight", "estimate_disturbance", "disturbance_time_constant",
-                "disturbance_max_force", "disturbance_delay_steps",
+                "reference_shape", "payload_position_weight", "estimate_disturbance",
+                "disturbance_time_constant", "disturbance_max_force", "disturbance_delay_steps",
                 "disturbance_rotor_time_constant"});
     read(*t, p, "horizon", c.mpc.horizon);
     read(*t, p, "knot_dt", c.mpc.knot_dt);
