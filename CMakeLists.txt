@@ -51,7 +51,14 @@ set(SLUNGLOAD_EXPORT_TARGETS slungload_core)
 
 # The build's own instances of the heaviest core templates (src/instances: why), for the
 # tests, apps and benchmarks; never installed.
-if(SLUNGLOAD_BUILD_TESTS OR SLUNGLOAD_BUILD_APPS OR SLUNGLOAD_BUILD_BENCH)
+# SLUNGLOAD_PACKAGE_TESTS_ONLY (the colcon build in CI, after the full suite has run) keeps only
+# the packaging checks (smoke, params, the consumer project), which need no instances.
+option(SLUNGLOAD_PACKAGE_TESTS_ONLY "Build only the smoke, params and consumer tests" OFF)
+# SLUNGLOAD_SANITIZER_SUBSET (scripts/sanitize.sh): leave out of the build the pure fixed-size
+# numeric suites and the header checks (test/CMakeLists.txt says which and why).
+option(SLUNGLOAD_SANITIZER_SUBSET "Leave the pure fixed-size numeric suites out (sanitizer build)" OFF)
+if((SLUNGLOAD_BUILD_TESTS AND NOT SLUNGLOAD_PACKAGE_TESTS_ONLY) OR SLUNGLOAD_BUILD_APPS OR
+   SLUNGLOAD_BUILD_BENCH)
   add_subdirectory(src/instances)
 endif()
 

@@ -1,4 +1,4 @@
-// model_eval: evaluates the model of include/slungload/model.hpp at the states of a CSV.
+// model_eval: evaluates the model of include/slungload/model/model.hpp at the states of a CSV.
 //
 //   model_eval [FILE]          FILE = '-' or absent: standard input
 //
@@ -36,10 +36,10 @@
 #include <CLI/CLI.hpp>
 
 #include "csv.hpp"
-#include "slungload/constants.hpp"
-#include "slungload/model.hpp"
-#include "slungload/params.hpp"
-#include "slungload/state.hpp"
+#include "slungload/model/constants.hpp"
+#include "slungload/model/model.hpp"
+#include "slungload/model/params.hpp"
+#include "slungload/model/state.hpp"
 
 namespace {
 

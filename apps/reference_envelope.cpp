@@ -28,14 +28,14 @@
 
 #include <CLI/CLI.hpp>
 
-#include "slungload/constants.hpp"
-#include "slungload/discrete.hpp"
-#include "slungload/hover.hpp"
-#include "slungload/ilqr.hpp"
-#include "slungload/model.hpp"
-#include "slungload/reference_paths.hpp"
-#include "slungload/tracking.hpp"
-#include "slungload/weights.hpp"
+#include "slungload/model/constants.hpp"
+#include "slungload/model/discrete.hpp"
+#include "slungload/model/hover.hpp"
+#include "slungload/solvers/ilqr.hpp"
+#include "slungload/model/model.hpp"
+#include "slungload/reference/reference_paths.hpp"
+#include "slungload/control/tracking.hpp"
+#include "slungload/control/weights.hpp"
 
 using namespace slungload;
 

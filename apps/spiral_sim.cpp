@@ -278,6 +278,8 @@ nlohmann::json run_ilqr(const Setup& s, io::OutputStage& out) {
   j["initial_cost"] = ss.initial_cost;
   j["final_cost"] = ss.final_cost;
   j["status"] = to_string(st);
+  // the flown plan: converged, or (accept_iteration_limit) stopped at the iteration limit
+  j["plan_converged"] = st == IlqrStatus::kConverged;
   j["convergence"] = to_string(ss.convergence);
   j["peak_memory_mb"] = peak_mb;
   j["solver_memory_mb"] = static_cast<double>(solver->memory_bytes()) / (1024.0 * 1024.0);
@@ -347,6 +349,8 @@ nlohmann::json run_mpc(const Setup& s, io::OutputStage& out) {
   j["replan_time_us_max"] = c.replan_us.empty() ? 0.0 : *std::max_element(c.replan_us.begin(), c.replan_us.end());
   j["replans"] = st.replans;
   j["failed_replans"] = st.failed_replans;
+  j["converged_replans"] = st.converged_replans;  // the rest of the accepted: iteration limit
+  j["rejected_measurements"] = st.rejected_measurements;
   j["iterations_per_replan"] =
       st.replans > 0 ? static_cast<double>(st.iterations_total) / static_cast<double>(st.replans) : 0.0;
   j["fallbacks"] = st.fallback_steps;

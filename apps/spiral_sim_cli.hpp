@@ -4,7 +4,7 @@
 #include <iosfwd>
 #include <string>
 
-#include "slungload/state.hpp"
+#include "slungload/model/state.hpp"
 
 namespace slungload::apps {
 

@@ -8,9 +8,9 @@
 #include <memory>
 #include <stdexcept>
 
-#include "slungload/closed_loop.hpp"
-#include "slungload/lqr.hpp"
-#include "slungload/reference.hpp"
+#include "slungload/closed_loop/closed_loop.hpp"
+#include "slungload/control/lqr.hpp"
+#include "slungload/reference/reference.hpp"
 #include "slungload/sim/cvode_plant.hpp"
 #include "slungload/trim/trim.hpp"
 

@@ -10,7 +10,7 @@
 #include <cmath>
 #include <memory>
 
-#include "slungload/lqr.hpp"
+#include "slungload/control/lqr.hpp"
 #include "support/fixtures.hpp"
 
 namespace {

@@ -20,11 +20,11 @@
 #include <cmath>
 #include <memory>
 
-#include "slungload/discrete.hpp"
-#include "slungload/ilqr.hpp"
-#include "slungload/reference.hpp"
-#include "slungload/riccati.hpp"
-#include "slungload/weights.hpp"
+#include "slungload/model/discrete.hpp"
+#include "slungload/solvers/ilqr.hpp"
+#include "slungload/reference/reference.hpp"
+#include "slungload/solvers/riccati.hpp"
+#include "slungload/control/weights.hpp"
 #include "support/fixtures.hpp"
 
 namespace {

@@ -15,13 +15,13 @@
 #include <memory>
 #include <vector>
 
-#include "slungload/dare.hpp"
-#include "slungload/discrete_plant.hpp"
-#include "slungload/hover.hpp"
-#include "slungload/lqr.hpp"
-#include "slungload/mpc.hpp"
-#include "slungload/reference.hpp"
-#include "slungload/weights.hpp"
+#include "slungload/solvers/dare.hpp"
+#include "slungload/closed_loop/discrete_plant.hpp"
+#include "slungload/model/hover.hpp"
+#include "slungload/control/lqr.hpp"
+#include "slungload/control/mpc.hpp"
+#include "slungload/reference/reference.hpp"
+#include "slungload/control/weights.hpp"
 
 namespace {
 using namespace slungload;

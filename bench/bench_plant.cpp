@@ -9,7 +9,7 @@
 // h = 1e-5 s with the same held inputs (RK4 at 1e-4 s agrees with it to ~1e-13).
 //
 // Run: build-sim-bench/bench/bench_plant --benchmark_min_time=2
-#include "slungload/hover.hpp"
+#include "slungload/model/hover.hpp"
 #include "slungload/sim/cvode_plant.hpp"  // first: discrete.hpp needs Eigen/Core before it
 
 #include <benchmark/benchmark.h>
@@ -18,8 +18,8 @@
 #include <string>
 #include <vector>
 
-#include "slungload/constants.hpp"
-#include "slungload/discrete.hpp"
+#include "slungload/model/constants.hpp"
+#include "slungload/model/discrete.hpp"
 
 namespace {
 

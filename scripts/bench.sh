@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Builds (Release) and runs every Google Benchmark suite, each pinned to one core, and writes
 # their JSON under build/bench/results/ (NATIVE=1: a -march=native build in build/bench-native,
-# JSON under build/bench/results/native/). Then prints the README's table from the JSON
-# (scripts/bench_table.py; `--update-readme` as the first argument rewrites the README table).
+# JSON under build/bench/results/native/). Then prints the table of docs/benchmarks.md from the JSON
+# (scripts/bench_table.py; `--update-readme` as the first argument rewrites that table).
 # Usage: bash scripts/bench.sh [--update-readme] [extra benchmark flags, e.g. --benchmark_filter=Dare]
 # BUILD_DIR=<existing Release tree> reuses that tree (its options kept) instead of build/bench.
 set -euo pipefail
@@ -48,7 +48,7 @@ for b in $suites; do
   mv "$results/$b.json.tmp" "$results/$b.json"
 done
 if [ "$update" = "1" ]; then
-  python3 "$here/scripts/bench_table.py" --results "$here/build/bench/results" --update "$here/README.md"
+  python3 "$here/scripts/bench_table.py" --results "$here/build/bench/results" --update "$here/docs/benchmarks.md"
 else
   python3 "$here/scripts/bench_table.py" --results "$here/build/bench/results"
 fi

@@ -1,14 +1,16 @@
 #!/usr/bin/env python3
-"""Builds the README's benchmark table from the Google Benchmark JSON of scripts/bench.sh.
+"""Builds the benchmark table of docs/benchmarks.md from the Google Benchmark JSON of scripts/bench.sh.
 
-Usage: python3 scripts/bench_table.py [--results build/bench/results] [--update README.md]
+Usage: python3 scripts/bench_table.py [--results build/bench/results] [--update [FILE]]
 
 Reads <results>/*.json (the default build: -O3, no -march) and, when present,
 <results>/native/*.json (NATIVE=1: -march=native). Prints the Markdown table; with --update
 it replaces the text between the markers
     <!-- bench-table:begin -->  and  <!-- bench-table:end -->
-of the given file (exit 2 when the markers are missing, 1 when a listed benchmark is absent
-from the default results, so a stale or partial run cannot produce a table).
+of FILE, by default docs/benchmarks.md (the page that holds them). A README.md without the
+markers (scripts/bench.sh --update-readme passes the README) is redirected to the
+docs/benchmarks.md beside it. Exit 2 when the markers are missing, 1 when a listed benchmark
+is absent from the default results, so a stale or partial run cannot produce a table.
 """
 import argparse
 import glob
@@ -17,6 +19,7 @@ import os
 import sys
 
 BEGIN, END = "<!-- bench-table:begin -->", "<!-- bench-table:end -->"
+DOC_PAGE = os.path.join("docs", "benchmarks.md")  # the page with the markers, from the repo root
 UNIT_TO_US = {"ns": 1e-3, "us": 1.0, "ms": 1e3, "s": 1e6}
 
 # (label, benchmark name, value: "time" (real time) or a counter, display unit, target or None)
@@ -125,11 +128,26 @@ def table(default, native):
     return "\n".join(lines), missing
 
 
+def marked_file(path):
+    """The file whose marked table to replace: PATH itself when it has the markers; a README.md
+    without them is redirected to docs/benchmarks.md in the same folder (the table moved there)."""
+    with open(path) as f:
+        doc = f.read()
+    if BEGIN in doc and END in doc:
+        return path
+    page = os.path.join(os.path.dirname(os.path.abspath(path)), DOC_PAGE)
+    if os.path.basename(path) == "README.md" and os.path.isfile(page):
+        print(f"bench_table: the table is in {page}, not {path}: updating that", file=sys.stderr)
+        return page
+    return path
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     ap.add_argument("--results", default=os.path.join(here, "build", "bench", "results"))
-    ap.add_argument("--update", metavar="FILE", help="replace the marked table in FILE")
+    ap.add_argument("--update", metavar="FILE", nargs="?", const=os.path.join(here, DOC_PAGE),
+                    help=f"replace the marked table in FILE (default {DOC_PAGE})")
     a = ap.parse_args()
     default, ctx = load(a.results)
     native, _ = load(os.path.join(a.results, "native"))
@@ -150,6 +168,7 @@ def main():
     if not a.update:
         print(body)
         return 0
+    a.update = marked_file(a.update)
     with open(a.update) as f:
         doc = f.read()
     if BEGIN not in doc or END not in doc:

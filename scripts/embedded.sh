@@ -74,6 +74,14 @@ rep = {
         for scalar, r in (("float", f), ("double", d))
     },
     "double_instructions_per_replan": int(need(d, "instructions_per_replan", "double")),
+    # the fallback LQR: the host's double design stored as float constants (fallback_gain.hpp)
+    "fallback_lqr": {
+        "hover_rms_error_m": need(f, "fallback_lqr_hover_rms_error_m", "float"),
+        "hover_max_error_m": need(f, "fallback_lqr_hover_max_error_m", "float"),
+        "hover_min_tension_n": need(f, "fallback_lqr_hover_min_tension_n", "float"),
+        "instructions_per_call_max": int(need(f, "fallback_lqr_instructions_max", "float")),
+        "gain_bytes": int(need(f, "fallback_lqr_gain_bytes", "float")),
+    },
     "firmware_exit_status": {"float": int(fst), "double": int(dst)},
 }
 with open(report + ".tmp", "w") as out:

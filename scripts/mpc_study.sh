@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# The MPC's horizon and knot-spacing study behind the default (README, "The receding-horizon
-# MPC"): flies the 40 s spiral with spiral_sim --controller mpc for each (horizon, knot_dt,
-# iterations) and prints a Markdown table from the mpc_summary.json files.
+# The MPC's horizon and knot-spacing study behind the default (docs/mpc.md, "Choosing the
+# horizon and the knot spacing"): flies the 40 s spiral with spiral_sim --controller mpc for each
+# (horizon, knot_dt, iterations) and prints a Markdown table from the mpc_summary.json files
+# (printed only: the table in docs/mpc.md has no markers and is pasted from this output).
 # Usage: bash scripts/mpc_study.sh [build-dir (default build/dev)] [out-dir (default results/mpc_study)]
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"

@@ -1,12 +1,15 @@
 #!/usr/bin/env python3
-"""Figures of a campaign folder (runs.csv, campaign_summary.json) and its README table.
+"""Figures of a campaign folder (runs.csv, campaign_summary.json) and its table in docs/robustness.md.
 
-Usage: plot_campaign.py CAMPAIGN_DIR [--table] [--update-readme README.md --section NAME]
+Usage: plot_campaign.py CAMPAIGN_DIR [--table] [--update-doc [FILE] --section NAME]
 Writes CAMPAIGN_DIR/figures/error_distribution.png (the payload rms and max error of the
 completed flights per controller, as empirical CDFs) and success_vs_perturbation.png (the
 success rate per controller in quintile bins of each drawn perturbation). --table prints the
-markdown table of campaign_summary.json; --update-readme replaces the block between
-<!-- campaign-table:NAME:begin --> and <!-- campaign-table:NAME:end --> in README.md with it.
+markdown table of campaign_summary.json; --update-doc replaces the block between
+<!-- campaign-table:NAME:begin --> and <!-- campaign-table:NAME:end --> of FILE with it, by
+default docs/robustness.md (the page that holds the markers). --update-readme FILE is the
+same option under its old name: a README.md without the markers (scripts/campaign.sh
+--update-readme passes the README) is redirected to the docs/robustness.md beside it.
 """
 import argparse
 import csv
@@ -14,6 +17,7 @@ import json
 import os
 import sys
 
+DOC_PAGE = os.path.join("docs", "robustness.md")  # the page with the markers, from the repo root
 COLORS = {"lqr": "tab:blue", "ilqr": "tab:red", "mpc": "tab:green"}
 DRAWS = [("payload_mass_factor", "payload mass factor"),
          ("rope1_length_factor", "rope 1 length factor"),
@@ -119,12 +123,29 @@ def plots(d, rows, summary):
     plt.close(fig)
 
 
+def marked_file(path, begin, end):
+    """The file whose marked table to replace: PATH itself when it has the markers; a README.md
+    without them is redirected to docs/robustness.md in the same folder (the tables moved there)."""
+    with open(path) as f:
+        doc = f.read()
+    if begin in doc and end in doc:
+        return path
+    page = os.path.join(os.path.dirname(os.path.abspath(path)), DOC_PAGE)
+    if os.path.basename(path) == "README.md" and os.path.isfile(page):
+        print(f"plot_campaign: the table is in {page}, not {path}: updating that", file=sys.stderr)
+        return page
+    return path
+
+
 def main():
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     ap = argparse.ArgumentParser()
     ap.add_argument("dir")
     ap.add_argument("--table", action="store_true")
     ap.add_argument("--no-plots", action="store_true")
-    ap.add_argument("--update-readme")
+    ap.add_argument("--update-doc", "--update-readme", dest="update_doc", metavar="FILE", nargs="?",
+                    const=os.path.join(here, DOC_PAGE),
+                    help=f"replace the marked table of --section in FILE (default {DOC_PAGE})")
     ap.add_argument("--section", default="figure8")
     a = ap.parse_args()
     summary = json.load(open(os.path.join(a.dir, "campaign_summary.json")))
@@ -134,16 +155,17 @@ def main():
     t = table(summary)
     if a.table:
         print(t)
-    if a.update_readme:
+    if a.update_doc:
         begin, end = f"<!-- campaign-table:{a.section}:begin -->", f"<!-- campaign-table:{a.section}:end -->"
-        doc = open(a.update_readme).read()
+        path = marked_file(a.update_doc, begin, end)
+        doc = open(path).read()
         if begin not in doc or end not in doc:
-            print(f"plot_campaign: markers {begin} / {end} not found in {a.update_readme}", file=sys.stderr)
+            print(f"plot_campaign: markers {begin} / {end} not found in {path}", file=sys.stderr)
             return 2
         head, rest = doc.split(begin, 1)
         _, tail = rest.split(end, 1)
-        open(a.update_readme, "w").write(head + begin + "\n" + t + "\n" + end + tail)
-        print(f"plot_campaign: updated {a.update_readme} ({a.section})", file=sys.stderr)
+        open(path, "w").write(head + begin + "\n" + t + "\n" + end + tail)
+        print(f"plot_campaign: updated {path} ({a.section})", file=sys.stderr)
     return 0
 
 

@@ -5,7 +5,10 @@
 # Usage: bash scripts/run.sh [--update-docs] [spiral_sim options]
 #   results go to results/ (or --out DIR); the tracked docs/figures/ are left alone unless
 #   --update-docs is given (then the default experiment's figures and comparison.json are
-#   copied there for the README).
+#   copied there for the README and docs/results.md).
+# Setup: scripts/setup.sh --run --plots, only what this needs (the compiler, CMake, Ninja, Eigen,
+#   SUNDIALS, Ipopt, CLI11, nlohmann-json, toml++; the plots' venv in .venv/): the configure
+#   below has the tests and benchmarks off, so no GoogleTest, ARM toolchain, QEMU or clang.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 update_docs=0
@@ -13,7 +16,7 @@ args=()
 for a in "$@"; do
   if [ "$a" = "--update-docs" ]; then update_docs=1; else args+=("$a"); fi
 done
-bash "$here/scripts/setup.sh" --plots
+bash "$here/scripts/setup.sh" --run --plots
 build="${BUILD_DIR:-$here/build/release}"
 cmake -S "$here" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release -DSLUNGLOAD_BUILD_TESTS=OFF >/dev/null
 cmake --build "$build" -j "$(nproc)" --target spiral_sim

@@ -1,31 +1,53 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-# slungload_add_gtest(name SOURCES a.cpp ... [LIBS lib ...])
-# NO_EXTERN_TEMPLATES: the test instantiates every template itself instead of linking the
-# build's instances (src/instances): for the tests that compile Eigen with their own
-# EIGEN_RUNTIME_NO_MALLOC / eigen_assert, whose checks must reach inside the solvers.
+# The heap detector of the allocation-free proofs (support/heap_guard.hpp): linked into a test
+# executable it interposes the malloc family (ASan: the sanitizer's allocator hooks), so it
+# sees every heap call of the process, including those of the solvers in slungload_instances.
+add_library(slungload_heap_guard STATIC support/heap_guard.cpp)
+target_include_directories(slungload_heap_guard PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(slungload_heap_guard PRIVATE slungload_warnings)
+
+# slungload_add_gtest(name SOURCES a.cpp ... [LIBS lib ...] [HEAP_GUARD] [DISCOVER_FILTER f])
+# Every suite links the build's instances (src/instances) when they are built; HEAP_GUARD links
+# the heap detector; DISCOVER_FILTER is a gtest filter for the tests ctest registers (the
+# others are run by a ctest of their own, e.g. the firmware comparison).
 function(slungload_add_gtest name)
-  cmake_parse_arguments(T "NO_EXTERN_TEMPLATES" "" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(T "HEAP_GUARD" "DISCOVER_FILTER" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE slungload::core slungload_warnings GTest::gtest_main ${T_LIBS})
-  if(NOT T_NO_EXTERN_TEMPLATES)
+  if(TARGET slungload_instances)
     target_link_libraries(${name} PRIVATE slungload_instances)
   endif()
+  if(T_HEAP_GUARD)
+    target_link_libraries(${name} PRIVATE slungload_heap_guard)
+  endif()
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120)
+  if(T_DISCOVER_FILTER)
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120 TEST_FILTER "${T_DISCOVER_FILTER}")
+  else()
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120)
+  endif()
 endfunction()
 
-# One fragment per area, each listing its suites. SLUNGLOAD_PACKAGE_TESTS_ONLY (used by the
-# colcon build in CI, after the full suite has run) keeps only the packaging checks: the smoke
-# test, the parameter checks and the consumer project built against the install.
-option(SLUNGLOAD_PACKAGE_TESTS_ONLY "Build only the smoke, params and consumer tests" OFF)
+# One fragment per area, each listing its suites. SLUNGLOAD_PACKAGE_TESTS_ONLY (top level) keeps
+# only the packaging checks: the smoke test, the parameter checks and the consumer project
+# built against the install.
 if(SLUNGLOAD_PACKAGE_TESTS_ONLY)
   slungload_add_gtest(test_params SOURCES test_params.cpp)
   include(${CMAKE_CURRENT_SOURCE_DIR}/consumer.cmake)
   slungload_add_gtest(test_smoke SOURCES test_smoke.cpp)
   return()
 endif()
+# SLUNGLOAD_SANITIZER_SUBSET (scripts/sanitize.sh) leaves out the suites that are pure
+# fixed-size numerics: the model against its oracles (test_model_oracles, test_model_jacobian),
+# the DARE on small problems and the linearisation against a zero-order hold (test_dare,
+# test_linearization), the float and static-storage instances (test_embedded: StaticStorage,
+# no heap at all), the quasi-static reference shape (test_reference_shape), and the header
+# checks (compile-only). They allocate nothing, read no file and start no thread; the model,
+# Jacobian, DARE and solver code they check runs under the sanitizers in the closed-loop
+# suites (test_lqr, test_mpc, test_faults, test_closed_loop, test_ilqr*, the campaign and
+# spiral_sim tests), only their oracle harnesses do not. The gcc build runs every one of them.
 include(${CMAKE_CURRENT_SOURCE_DIR}/core.cmake)
 include(${CMAKE_CURRENT_SOURCE_DIR}/model.cmake)
 include(${CMAKE_CURRENT_SOURCE_DIR}/lqr.cmake)

@@ -1,5 +1,5 @@
 # closed-loop layer: runner, metrics, plan controller, discrete plant
-slungload_add_gtest(test_closed_loop SOURCES ${CMAKE_CURRENT_LIST_DIR}/test_closed_loop.cpp)
+slungload_add_gtest(test_closed_loop HEAP_GUARD SOURCES ${CMAKE_CURRENT_LIST_DIR}/test_closed_loop.cpp)
 
 # spiral_sim end to end (every reference, output layout, exit codes, no output on failure).
 find_program(SLUNGLOAD_SH sh)
@@ -11,5 +11,9 @@ if(TARGET spiral_sim AND SLUNGLOAD_SH)
 endif()
 
 # the receding-horizon MPC
-slungload_add_gtest(test_mpc SOURCES ${CMAKE_CURRENT_LIST_DIR}/test_mpc.cpp)
-target_compile_definitions(test_mpc PRIVATE EIGEN_RUNTIME_NO_MALLOC)
+slungload_add_gtest(test_mpc HEAP_GUARD SOURCES ${CMAKE_CURRENT_LIST_DIR}/test_mpc.cpp)
+# Mpc.NoAllocationOver100000ControlSteps flies 20,000 steps under the sanitizers (205 s for
+# 100,000 at -O1 with ASan+UBSan on the 2-core machine)
+if(SLUNGLOAD_SANITIZER_SUBSET)
+  target_compile_definitions(test_mpc PRIVATE SLUNGLOAD_NOALLOC_STEPS=20000)
+endif()

@@ -1,5 +1,13 @@
 # The float and static-storage instantiations on the host, and the Cortex-M7 firmware.
-slungload_add_gtest(test_embedded SOURCES ${CMAKE_CURRENT_LIST_DIR}/test_embedded.cpp)
+# FirmwareOnCortexM7.* compare the target's output with the host: registered once, by the
+# ctest embedded_target_vs_host below (which needs the firmware run), not by discovery.
+if(NOT SLUNGLOAD_SANITIZER_SUBSET)  # pure fixed-size numerics (test/CMakeLists.txt)
+  slungload_add_gtest(test_embedded HEAP_GUARD DISCOVER_FILTER "-FirmwareOnCortexM7.*"
+    SOURCES ${CMAKE_CURRENT_LIST_DIR}/test_embedded.cpp)
+  target_compile_definitions(test_embedded PRIVATE
+    SLUNGLOAD_FALLBACK_GAIN_IN="${CMAKE_CURRENT_LIST_DIR}/embedded/fallback_gain.hpp"
+    SLUNGLOAD_FALLBACK_GAIN_OUT="${CMAKE_CURRENT_BINARY_DIR}/fallback_gain.hpp")
+endif()
 
 # scripts/embedded.sh builds the firmware with arm-none-eabi-gcc (its own CMake project,
 # test/embedded, configured with cmake/arm-none-eabi.cmake), runs the float and the double
@@ -8,15 +16,18 @@ slungload_add_gtest(test_embedded SOURCES ${CMAKE_CURRENT_LIST_DIR}/test_embedde
 # program. The tools come from scripts/setup.sh; without them the two tests are not added.
 find_program(SLUNGLOAD_ARM_GXX arm-none-eabi-g++)
 find_program(SLUNGLOAD_QEMU_ARM qemu-system-arm)
-if(SLUNGLOAD_ARM_GXX AND SLUNGLOAD_QEMU_ARM)
+if(SLUNGLOAD_ARM_GXX AND SLUNGLOAD_QEMU_ARM AND TARGET test_embedded)
+  # the firmware of this build tree (not a build/embedded another build may have left)
+  set(_fw_dir ${CMAKE_BINARY_DIR}/embedded)
   add_test(NAME embedded_firmware COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/embedded.sh)
   set_tests_properties(embedded_firmware PROPERTIES FIXTURES_SETUP firmware_run TIMEOUT 1800
-    ENVIRONMENT "EMB_JOBS=1")
+    COST 800 ENVIRONMENT "EMB_JOBS=1;EMB_BUILD_DIR=${_fw_dir}")
   add_test(NAME embedded_target_vs_host
     COMMAND test_embedded --gtest_filter=FirmwareOnCortexM7.*)
+  # a skipped check (no firmware output) is reported as skipped, never as a pass
   set_tests_properties(embedded_target_vs_host PROPERTIES FIXTURES_REQUIRED firmware_run
-    ENVIRONMENT "SLUNGLOAD_FIRMWARE_OUTPUT=${PROJECT_SOURCE_DIR}/build/embedded")
-else()
+    ENVIRONMENT "SLUNGLOAD_FIRMWARE_OUTPUT=${_fw_dir}" SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
+elseif(TARGET test_embedded)
   message(WARNING "slungload: arm-none-eabi-g++ or qemu-system-arm not found (bash "
                   "scripts/setup.sh installs them): the Cortex-M7 firmware tests are not added")
 endif()

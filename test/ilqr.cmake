@@ -1,16 +1,10 @@
 # ilqr suites (box QP, iLQR, no-allocation proof, Ipopt cross-check)
 slungload_add_gtest(test_ilqr SOURCES ${CMAKE_CURRENT_LIST_DIR}/test_ilqr.cpp)
 
-# solve() must not touch the heap: Eigen's runtime check plus a counting global operator new
-# and, with GNU ld, --wrap for malloc/calloc/realloc (the core is header-only, so every call
-# from Eigen and the solver is compiled into this executable and gets routed to the wrappers).
-slungload_add_gtest(test_ilqr_noalloc NO_EXTERN_TEMPLATES
+# solve() must not touch the heap: the heap guard (support/heap_guard.hpp) sees every
+# malloc-family call of the process, those of the solver in slungload_instances included.
+slungload_add_gtest(test_ilqr_noalloc HEAP_GUARD
   SOURCES ${CMAKE_CURRENT_LIST_DIR}/test_ilqr_noalloc.cpp)
-if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang" AND NOT APPLE)
-  target_link_options(test_ilqr_noalloc PRIVATE
-    -Wl,--wrap=malloc -Wl,--wrap=calloc -Wl,--wrap=realloc)
-  target_compile_definitions(test_ilqr_noalloc PRIVATE SLUNGLOAD_TEST_WRAP_MALLOC=1)
-endif()
 
 if(SLUNGLOAD_WITH_IPOPT)
   # direct transcription of the same discrete problem, solved by Ipopt (MUMPS)

@@ -1,7 +1,7 @@
 # reference suites
 # The figure-eight and the cubic-spline path (reference_paths.hpp): finite differences,
 # measured peaks, polynomial reproduction, knot continuity, no heap in sample().
-slungload_add_gtest(test_reference NO_EXTERN_TEMPLATES SOURCES test_reference.cpp)
+slungload_add_gtest(test_reference HEAP_GUARD SOURCES test_reference.cpp)
 
 # The CSV path reader (src/io/reference_csv.*): the line of every bad row, a good file and
 # the committed example configs/paths/example_path.csv.
@@ -13,4 +13,6 @@ endif()
 
 # The quasi-static reference shape (reference_shape.hpp): a relative equilibrium of the model
 # under a constant acceleration, the trim at rest, rates vs a finer difference, no-equilibrium.
-slungload_add_gtest(test_reference_shape SOURCES test_reference_shape.cpp)
+if(NOT SLUNGLOAD_SANITIZER_SUBSET)  # pure fixed-size numerics (test/CMakeLists.txt)
+  slungload_add_gtest(test_reference_shape SOURCES test_reference_shape.cpp)
+endif()

@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <cstdint>
+#include <limits>
 #include <cstdio>
 #include <cmath>
 #include <cstdlib>
@@ -10,15 +12,15 @@
 #include <new>
 #include <vector>
 
-#include "slungload/closed_loop.hpp"
-#include "slungload/discrete_plant.hpp"
-#include "slungload/hover.hpp"
-#include "slungload/ilqr.hpp"
-#include "slungload/lqr.hpp"
-#include "slungload/plan_controller.hpp"
-#include "slungload/tracking.hpp"
+#include "slungload/closed_loop/closed_loop.hpp"
+#include "slungload/closed_loop/discrete_plant.hpp"
+#include "slungload/model/hover.hpp"
+#include "slungload/solvers/ilqr.hpp"
+#include "slungload/control/lqr.hpp"
+#include "slungload/control/plan_controller.hpp"
+#include "slungload/control/tracking.hpp"
 
-#include "support/alloc_counter.hpp"
+#include "support/heap_guard.hpp"
 
 
 namespace {
@@ -282,11 +284,13 @@ TEST(ClosedLoop, RunnerDoesNotAllocatePerStep) {
     MetricsObserver m;
     ClosedLoopOptions o;
     o.duration = duration;
-    const long before = g_operator_new_calls.load();
-    EXPECT_TRUE(run_closed_loop(plant, f.lqr, ref, f.tr.x, f.tr.x, f.tr.u, o, {&m}).ok());
-    return g_operator_new_calls.load() - before;
+    test_support::HeapGuard guard;
+    const bool ok = run_closed_loop(plant, f.lqr, ref, f.tr.x, f.tr.x, f.tr.u, o, {&m}).ok();
+    guard.stop();
+    EXPECT_TRUE(ok);
+    return guard.calls().allocations;
   };
-  const long a = count(0.1), b = count(2.0);
+  const std::int64_t a = count(0.1), b = count(2.0);
   EXPECT_EQ(a, b);
   EXPECT_LE(b, 1);  // the step-time buffer
 }
@@ -331,17 +335,27 @@ TEST(ClosedLoop, ReadmeExampleUserPlant) {
 // ---- the plan controller ----------------------------------------------------------------------
 using Solver = Ilqr<SlungLoadDiscrete>;
 
+/// An iLQR of N knots on the spiral from the trim controls (Q = Qf, R, rotor bounds); null
+/// when a set-up call is refused.
+std::unique_ptr<Solver> spiral_plan_solver(const Fixture& f, int N) {
+  auto s = std::make_unique<Solver>(f.model, N);
+  const TrackingWeights w;
+  static const SpiralReference ref;
+  if (!s->set_weights(state_weight_matrix(w), input_weight_matrix(w), state_weight_matrix(w)) ||
+      !s->set_input_bounds(VectorU::Constant(f.p.rotor_speed_min),
+                           VectorU::Constant(f.p.rotor_speed_max)) ||
+      !set_tracking_reference(*s, ref, f.tr.x, f.tr.u, 0.0, kDt))
+    return nullptr;
+  s->set_controls(f.tr.u);
+  return s;
+}
+
 TEST(PlanController, FliesAConvergedPlanAndRefusesAFailedOne) {
   Fixture f;
   constexpr int N = 300;
-  auto s = std::make_unique<Solver>(f.model, N);
+  auto s = spiral_plan_solver(f, N);
+  ASSERT_TRUE(s);
   const TrackingWeights w;
-  ASSERT_TRUE(s->set_weights(state_weight_matrix(w), input_weight_matrix(w), state_weight_matrix(w)));
-  ASSERT_TRUE(s->set_input_bounds(VectorU::Constant(f.p.rotor_speed_min),
-                                  VectorU::Constant(f.p.rotor_speed_max)));
-  const SpiralReference ref;
-  ASSERT_TRUE(set_tracking_reference(*s, ref, f.tr.x, f.tr.u, 0.0, kDt));
-  s->set_controls(f.tr.u);
   PlanController<Solver> pc(f.tr.u);
   VectorU u;
   EXPECT_EQ(pc.control(0.0, f.tr.x, f.tr.x, u), ControlStatus::kFailed);  // not armed
@@ -385,6 +399,79 @@ TEST(PlanController, FliesAConvergedPlanAndRefusesAFailedOne) {
   EXPECT_TRUE(pc.arm(*s, 0.0, kDt, true));
   EXPECT_FALSE(pc.arm(*s, 0.0, kDt, false));
   EXPECT_EQ(pc.control(0.0, f.tr.x, f.tr.x, u), ControlStatus::kFailed);
+}
+
+
+TEST(PlanController, RefusesAPlanThatItsSolverChangedAfterArm) {
+  // The controller holds the solver, not a copy: a later solve() (here one failing halfway,
+  // in the backward pass, at a negative terminal weight) or set_control changes x*, u*, K
+  // under it. It must notice (the solver's revision()) and refuse the plan (kFailed, the safe
+  // command) until it is armed again.
+  Fixture f;
+  constexpr int N = 100;
+  auto s = spiral_plan_solver(f, N);
+  ASSERT_TRUE(s);
+  const TrackingWeights w;
+  ASSERT_EQ(s->solve(f.tr.x), IlqrStatus::kConverged);
+  PlanController<Solver> pc(f.tr.u);
+  ASSERT_TRUE(pc.arm(*s, 0.0, kDt));
+  VectorU u;
+  EXPECT_TRUE(nominal(pc.control(0.01, s->state(10), f.tr.x, u)));
+  // a second solve that fails in its backward pass: the plan's gains are half overwritten
+  IlqrOptions o;
+  o.mu_max = 1e-6;
+  ASSERT_TRUE(s->set_options(o));
+  ASSERT_TRUE(s->set_weights(state_weight_matrix(w), input_weight_matrix(w),
+                             -1e6 * MatrixXX::Identity()));
+  const IlqrStatus st = s->solve(f.tr.x);
+  EXPECT_EQ(st, IlqrStatus::kBackwardPassFailed) << to_string(st);
+  EXPECT_FALSE(pc.armed());
+  EXPECT_EQ(pc.control(0.01, s->state(10), f.tr.x, u), ControlStatus::kFailed);
+  EXPECT_EQ(u, f.tr.u);
+  EXPECT_FALSE(pc.arm(*s, 0.0, kDt));  // and the failed solve cannot be armed
+  // a good solve, armed again, then a set_control: refused again
+  ASSERT_TRUE(s->set_weights(state_weight_matrix(w), input_weight_matrix(w), state_weight_matrix(w)));
+  ASSERT_TRUE(s->set_options(IlqrOptions{}));
+  ASSERT_EQ(s->solve(f.tr.x), IlqrStatus::kConverged);
+  ASSERT_TRUE(pc.arm(*s, 0.0, kDt));
+  EXPECT_TRUE(nominal(pc.control(0.01, s->state(10), f.tr.x, u)));
+  ASSERT_TRUE(s->set_control(3, f.tr.u));
+  EXPECT_EQ(pc.control(0.01, s->state(10), f.tr.x, u), ControlStatus::kFailed);
+}
+
+TEST(PlanController, TheFailedCommandIsFiniteAndInsideTheBounds) {
+  // Not armed: u = u_safe clamped to the bounds given at construction (a non-finite entry of
+  // u_safe becomes the point of the bounds nearest 0); armed once, the plan's bounds.
+  Fixture f;
+  VectorU u_safe = VectorU::Constant(2000.0);  // above the 1200 rad/s bound
+  u_safe(3) = std::numeric_limits<double>::quiet_NaN();
+  const VectorU lo = VectorU::Constant(100.0), hi = VectorU::Constant(1200.0);
+  PlanController<Solver> pc(u_safe, lo, hi);
+  VectorU u;
+  EXPECT_EQ(pc.control(0.0, f.tr.x, f.tr.x, u), ControlStatus::kFailed);
+  for (int i = 0; i < kNu; ++i) EXPECT_EQ(u(i), i == 3 ? 100.0 : 1200.0) << i;
+  PlanController<Solver> unbounded(u_safe);  // no bounds known: finite at least
+  EXPECT_EQ(unbounded.control(0.0, f.tr.x, f.tr.x, u), ControlStatus::kFailed);
+  EXPECT_TRUE(u.allFinite());
+}
+
+TEST(ClampToBounds, ANonFiniteEntryBecomesTheBoundNearestZero) {
+  // The interface's last line of defence (controller.hpp): NaN and +-inf never survive.
+  VectorU u = VectorU::Constant(500.0);
+  u(0) = std::numeric_limits<double>::quiet_NaN();
+  u(1) = std::numeric_limits<double>::infinity();
+  u(2) = -std::numeric_limits<double>::infinity();
+  u(3) = 1e9;
+  VectorU lo = VectorU::Constant(100.0), hi = VectorU::Constant(1200.0);
+  lo(1) = -std::numeric_limits<double>::infinity();  // 0 is inside [-inf, 1200]
+  EXPECT_TRUE(clamp_to_bounds(u, lo, hi));
+  EXPECT_EQ(u(0), 100.0);
+  EXPECT_EQ(u(1), 0.0);
+  EXPECT_EQ(u(2), 100.0);
+  EXPECT_EQ(u(3), 1200.0);
+  for (int i = 4; i < kNu; ++i) EXPECT_EQ(u(i), 500.0);
+  VectorU v = VectorU::Constant(500.0);
+  EXPECT_FALSE(clamp_to_bounds(v, lo, hi));
 }
 
 }  // namespace

@@ -2,7 +2,7 @@
 // to_json(). Every error must name its key; the committed configs/spiral.toml must be the
 // defaults (it "lists every key with its default"); the new keys round-trip.
 #include "config.hpp"
-#include "slungload/mpc.hpp"
+#include "slungload/control/mpc.hpp"
 
 #include <gtest/gtest.h>
 #include <unistd.h>  // getpid

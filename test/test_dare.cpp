@@ -8,7 +8,7 @@
 #include <set>
 #include <string>
 
-#include "slungload/dare.hpp"
+#include "slungload/solvers/dare.hpp"
 
 namespace {
 using namespace slungload;

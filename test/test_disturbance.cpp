@@ -5,10 +5,10 @@
 #include <cmath>
 #include <set>
 
-#include "slungload/disturbance.hpp"
-#include "slungload/model.hpp"
-#include "slungload/perturbation.hpp"
-#include "slungload/reference_paths.hpp"
+#include "slungload/closed_loop/disturbance.hpp"
+#include "slungload/model/model.hpp"
+#include "slungload/closed_loop/perturbation.hpp"
+#include "slungload/reference/reference_paths.hpp"
 #include "slungload/sim/cvode_plant.hpp"
 #include "support/fixtures.hpp"
 

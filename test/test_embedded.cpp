@@ -13,23 +13,28 @@
 //    same program, and the target's double build against its float build.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <fstream>
 #include <map>
 #include <memory>
+#include <new>
 #include <sstream>
 #include <string>
 #include <vector>
 
 #include "embedded/firmware_program.hpp"
-#include "slungload/discrete.hpp"
-#include "slungload/hover.hpp"
-#include "slungload/ilqr.hpp"
-#include "slungload/reference.hpp"
-#include "slungload/storage.hpp"
-#include "slungload/tracking.hpp"
-#include "slungload/weights.hpp"
+#include "slungload/model/discrete.hpp"
+#include "slungload/model/hover.hpp"
+#include "slungload/solvers/ilqr.hpp"
+#include "slungload/reference/reference.hpp"
+#include "slungload/solvers/storage.hpp"
+#include "slungload/control/lqr.hpp"
+#include "slungload/control/tracking.hpp"
+#include "slungload/control/weights.hpp"
+#include "support/heap_guard.hpp"
 
 namespace {
 using namespace slungload;
@@ -219,6 +224,115 @@ bool host_float_ok() { return host_float_run() != nullptr; }
 bool host_double_ok() { return host_double_run() != nullptr; }
 const HostRun<float>& host_float() { return *host_float_run(); }
 const HostRun<double>& host_double() { return *host_double_run(); }
+
+// StaticStorage (storage.hpp): not even the set-up touches the heap. The firmware program of
+// the Cortex-M7 test (the float MPC with its whole workspace inside the object, the float
+// plant, the references) is constructed into static memory and flies both references with
+// the heap guard (test/support/heap_guard.hpp) armed from before the constructor to after
+// the last control step (moved here from test_ilqr_noalloc: one unit instantiates the program).
+TEST(NoAlloc, StaticStorageFloatMpcFromSetUpToTheLastStep) {
+  using Program = firmware::Program<float, std::chrono::steady_clock>;
+  alignas(Program) static unsigned char storage[sizeof(Program)];
+  struct Sink {
+    long rows = 0;
+    void operator()(int, const double*, int) { ++rows; }
+  } sink;
+  firmware::FlightResult r[2];
+  Program* prog = nullptr;
+  test_support::HeapGuard guard;
+  prog = new (storage) Program();  // placement: no allocation
+  const bool ok = prog->ok();
+  const auto zero = [] { return 0ull; };
+  for (int i = 0; ok && i < 2; ++i) r[i] = prog->fly(static_cast<firmware::Path>(i), zero, sink);
+  guard.stop();
+  ASSERT_TRUE(ok);
+  EXPECT_EQ(guard.calls().total(), 0) << test_support::heap_guard_route();
+  EXPECT_EQ(prog->controller().solver().heap_bytes(), 0u);
+  for (int i = 0; i < 2; ++i) {
+    EXPECT_EQ(r[i].steps, firmware::kSteps);
+    EXPECT_GT(r[i].replans, 0);
+    EXPECT_FALSE(r[i].diverged);
+  }
+  EXPECT_EQ(sink.rows, 2L * firmware::kSteps / firmware::kRowEvery);
+  prog->~Program();
+}
+
+
+
+// ---- the firmware's fallback LQR: a double design on the host, stored as float constants ----
+
+TEST(FallbackGain, StoredConstantsAreTheHostDesign) {
+  // The DARE needs double (dare.hpp), so the firmware flies the gain of the host's design,
+  // stored in test/embedded/fallback_gain.hpp. Designed again here with the same inputs
+  // (default Params, the closed-form hover trim, the 1 ms semi-implicit Euler model,
+  // TrackingWeights{}), the stored constants must be its float rounding: within 1e-6 of the
+  // largest gain entry (float keeps 7 digits). On a mismatch the header to commit is written
+  // to the build tree.
+  const Params p;
+  const HoverTrim tr = symmetric_hover_trim(p);
+  const SlungLoadDiscrete model(p, firmware::kControlDt);
+  auto dare = std::make_unique<SlungLoadDareSolver>();
+  SlungLoadLqr lqr;
+  ASSERT_EQ(design_lqr(lqr, model, tr.x, tr.u, TrackingWeights{}, *dare), DareStatus::kOk);
+  const Eigen::Matrix<double, kNu, kNx>& K = lqr.gain();
+  double worst = 0.0;
+  for (int i = 0; i < kNu; ++i)
+    for (int j = 0; j < kNx; ++j)
+      worst = std::max(worst, std::abs(K(i, j) - static_cast<double>(firmware::kFallbackGain[i][j])));
+  const double scale = K.cwiseAbs().maxCoeff();
+  if (!(worst <= 1e-6 * scale)) {
+    std::ofstream out(SLUNGLOAD_FALLBACK_GAIN_OUT);
+    std::ifstream in(SLUNGLOAD_FALLBACK_GAIN_IN);
+    std::string line;
+    while (std::getline(in, line) && line.rfind("constexpr float", 0) != 0) out << line << "\n";
+    out << "constexpr float kFallbackGain[8][26] = {\n";
+    char buf[64];
+    for (int i = 0; i < kNu; ++i) {
+      out << "    {";
+      for (int j = 0; j < kNx; ++j) {
+        std::snprintf(buf, sizeof buf, "%.9gf", static_cast<double>(static_cast<float>(K(i, j))));
+        out << buf << (j + 1 < kNx ? (j % 6 == 5 ? ",\n     " : ", ") : "");
+      }
+      out << (i + 1 < kNu ? "},\n" : "}};\n");
+    }
+    out << "\n}  // namespace slungload::firmware\n";
+  }
+  EXPECT_LE(worst, 1e-6 * scale) << "stored fallback gain differs from the host design; the "
+                                    "header to copy to test/embedded/ is " SLUNGLOAD_FALLBACK_GAIN_OUT;
+}
+
+TEST(FallbackGain, TheFloatFallbackFliesTheDoubleDesignsCommandsAndHoldsTheHover) {
+  // The firmware program's float LQR (stored gain) against the host's double LQR cast to
+  // float (cast_design): the same command to float rounding at states along its own hover
+  // flight from the firmware's initial offset, which it must fly out (no fallback, taut).
+  using P = firmware::Program<float, std::chrono::steady_clock>;
+  auto prog = std::make_unique<P>();
+  ASSERT_TRUE(prog->ok());
+  const Params p;
+  const HoverTrim tr = symmetric_hover_trim(p);
+  auto dare = std::make_unique<SlungLoadDareSolver>();
+  SlungLoadLqr lqr;
+  ASSERT_EQ(design_lqr(lqr, SlungLoadDiscrete(p, firmware::kControlDt), tr.x, tr.u,
+                       TrackingWeights{}, *dare), DareStatus::kOk);
+  Lqr<kNx, kNu, float> cast;
+  ASSERT_TRUE(cast_design(lqr, cast));
+  VecX<float> x = tr.x.cast<float>();
+  for (int i = 0; i < kNx; ++i) x(i) += static_cast<float>(firmware::kInitialOffset[i]);
+  VecU<float> u1, u2;
+  const VecX<float> xref = tr.x.cast<float>();
+  EXPECT_EQ(prog->fallback().control(0.0, x, xref, u1), ControlStatus::kOk);
+  EXPECT_EQ(cast.control(0.0, x, xref, u2), ControlStatus::kOk);
+  EXPECT_LE((u1 - u2).cwiseAbs().maxCoeff(), 1e-5f * u2.cwiseAbs().maxCoeff());
+  unsigned long long ticks = 0;
+  const firmware::FlightResult r = prog->fly_fallback([] { return 0ull; }, ticks);
+  std::printf("fallback LQR hover: rms %.4f m, max %.4f m, min tension %.3f N\n", r.rms_error_m,
+              r.max_error_m, r.min_tension_n);
+  EXPECT_FALSE(r.diverged);
+  EXPECT_EQ(r.fallback_steps, 0);
+  EXPECT_GT(r.min_tension_n, 0.0);
+  // the initial offset is 6.2 cm (kInitialOffset): the LQR must bring the error below it
+  EXPECT_LT(r.rms_error_m, 0.062);
+}
 
 TEST(StaticStorage, KnotArraySwapAndCapacity) {
   KnotArray<int, 4> a, b;

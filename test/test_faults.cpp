@@ -15,15 +15,15 @@
 #include <string>
 #include <vector>
 
-#include "slungload/closed_loop.hpp"
-#include "slungload/controller.hpp"
-#include "slungload/discrete_plant.hpp"
-#include "slungload/hover.hpp"
-#include "slungload/ilqr.hpp"
-#include "slungload/lqr.hpp"
-#include "slungload/mpc.hpp"
-#include "slungload/plan_controller.hpp"
-#include "slungload/reference_paths.hpp"
+#include "slungload/closed_loop/closed_loop.hpp"
+#include "slungload/control/controller.hpp"
+#include "slungload/closed_loop/discrete_plant.hpp"
+#include "slungload/model/hover.hpp"
+#include "slungload/solvers/ilqr.hpp"
+#include "slungload/control/lqr.hpp"
+#include "slungload/control/mpc.hpp"
+#include "slungload/control/plan_controller.hpp"
+#include "slungload/reference/reference_paths.hpp"
 #include "slungload/sim/cvode_plant.hpp"
 
 #include "support/fixtures.hpp"
@@ -440,9 +440,16 @@ TEST(FaultsClosedLoop, TheLqrLosesARopeOnTheFigureEightAndTheRootIsReported) {
   // within seconds (README). The plant stops either at the start of an interval whose new
   // command unloads the rope, or at the root of T_k - min_tension inside it: the model's
   // tension at the plant's state there with the held command is <= min_tension, or equal to
-  // it (oracle: model.hpp, not CVODE), and every earlier record was taut.
+  // it (oracle: model.hpp, not CVODE), and every earlier record was taut. The LQR here takes
+  // its angle errors raw (no periodic entries in its check): a quadrotor rolls past 180 deg,
+  // and unwinding the whole turn swings a rope slack; with the errors taken modulo
+  // 2 pi (the default) the same LQR ends in an Euler singularity instead, which is not what
+  // this test is about (the plant's report of a slack rope).
   Fixture f;
   sim::CvodePlant plant(f.p);
+  MeasurementCheck<kNx, double> raw = f.lqr.measurement_check();
+  raw.num_periodic = 0;
+  ASSERT_TRUE(f.lqr.set_measurement_check(raw));
   const FigureEightReference fig8;
   ClosedLoopOptions o;
   o.duration = 12.0;

@@ -15,11 +15,11 @@
 
 #include <Eigen/Dense>
 
-#include "slungload/box_qp.hpp"
-#include "slungload/discrete.hpp"
-#include "slungload/ilqr.hpp"
-#include "slungload/reference.hpp"
-#include "slungload/weights.hpp"
+#include "slungload/solvers/box_qp.hpp"
+#include "slungload/model/discrete.hpp"
+#include "slungload/solvers/ilqr.hpp"
+#include "slungload/reference/reference.hpp"
+#include "slungload/control/weights.hpp"
 #include "support/fixtures.hpp"
 
 namespace {

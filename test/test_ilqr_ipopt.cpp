@@ -37,10 +37,10 @@
 #pragma GCC diagnostic pop
 #endif
 
-#include "slungload/discrete.hpp"
-#include "slungload/ilqr.hpp"
-#include "slungload/reference.hpp"
-#include "slungload/weights.hpp"
+#include "slungload/model/discrete.hpp"
+#include "slungload/solvers/ilqr.hpp"
+#include "slungload/reference/reference.hpp"
+#include "slungload/control/weights.hpp"
 #include "support/fixtures.hpp"
 
 namespace {

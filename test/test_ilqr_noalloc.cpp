@@ -1,160 +1,69 @@
-// Proof that Ilqr::solve() (and the other numeric entry points) never touch the heap.
-// Three independent detectors are armed around the calls:
-//  1. Eigen's EIGEN_RUNTIME_NO_MALLOC check, with eigen_assert redirected to a counter so the
-//     check is live even in a Release (NDEBUG) build;
-//  2. a replaced global operator new / new[] (all sized, aligned and nothrow forms) that counts;
-//  3. with GNU ld (SLUNGLOAD_TEST_WRAP_MALLOC), malloc/calloc/realloc wrapped by --wrap: the
-//     core is header-only, so every call site of Eigen and of the solver is in this executable.
-// A positive-control test first shows that each detector fires on a real allocation.
-#include <atomic>
+// Proof that Ilqr::solve() (and the other numeric entry points) never touch the heap, with the
+// heap guard of test/support/heap_guard.hpp: every malloc-family call of the process is seen
+// (interposed malloc, calloc, realloc, free, aligned_alloc, posix_memalign, memalign; under
+// ASan the sanitizer's allocator hooks), whoever makes it: Eigen, the standard library,
+// operator new in every form, the solver compiled once in slungload_instances. A positive
+// control first shows that each route fires on a real allocation.
+#include <gtest/gtest.h>
+
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
 #include <new>
-
-namespace noalloc {
-std::atomic<bool> armed{false};
-std::atomic<long> eigen_violations{0};
-std::atomic<long> new_violations{0};
-std::atomic<long> malloc_violations{0};
-inline void eigen_assert_failed(const char* what) {
-  if (armed.load()) {
-    eigen_violations.fetch_add(1);
-    std::fputs(what, stderr);
-    std::fputc('\n', stderr);
-  }
-}
-inline void reset() {
-  eigen_violations = 0;
-  new_violations = 0;
-  malloc_violations = 0;
-}
-inline long total() { return eigen_violations + new_violations + malloc_violations; }
-}  // namespace noalloc
-
-#define EIGEN_RUNTIME_NO_MALLOC
-// Eigen's malloc check is an eigen_assert: keep it active under NDEBUG, count instead of abort
-// (other eigen_asserts only count while armed too, and none fires in correct code).
-#define eigen_assert(x)                                          \
-  do {                                                           \
-    if (!(x)) ::noalloc::eigen_assert_failed("eigen_assert: " #x); \
-  } while (false)
-
-#include <gtest/gtest.h>
+#include <vector>
 
 #include <Eigen/Core>
 
-#include "slungload/discrete.hpp"
-#include "slungload/ilqr.hpp"
-#include "slungload/ilqr_warm_start.hpp"
-#include "slungload/lqr.hpp"
-#include "slungload/reference.hpp"
-#include "slungload/weights.hpp"
-#include "embedded/firmware_program.hpp"
+#include "slungload/model/discrete.hpp"
+#include "slungload/solvers/ilqr.hpp"
+#include "slungload/control/ilqr_warm_start.hpp"
+#include "slungload/control/lqr.hpp"
+#include "slungload/reference/reference.hpp"
+#include "slungload/control/weights.hpp"
 #include "support/fixtures.hpp"
-
-// ---- detector 2: global operator new ----------------------------------------------------------
-namespace {
-void* counted_alloc(std::size_t n) {
-  if (noalloc::armed.load()) noalloc::new_violations.fetch_add(1);
-  void* p = std::malloc(n == 0 ? 1 : n);
-  if (p == nullptr) throw std::bad_alloc();
-  return p;
-}
-void* counted_alloc_aligned(std::size_t n, std::align_val_t al) {
-  if (noalloc::armed.load()) noalloc::new_violations.fetch_add(1);
-  const std::size_t a = static_cast<std::size_t>(al);
-  const std::size_t size = ((n == 0 ? 1 : n) + a - 1) / a * a;
-  void* p = std::aligned_alloc(a, size);
-  if (p == nullptr) throw std::bad_alloc();
-  return p;
-}
-}  // namespace
-
-void* operator new(std::size_t n) { return counted_alloc(n); }
-void* operator new[](std::size_t n) { return counted_alloc(n); }
-void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
-  try {
-    return counted_alloc(n);
-  } catch (...) {
-    return nullptr;
-  }
-}
-void* operator new[](std::size_t n, const std::nothrow_t&) noexcept {
-  try {
-    return counted_alloc(n);
-  } catch (...) {
-    return nullptr;
-  }
-}
-void* operator new(std::size_t n, std::align_val_t a) { return counted_alloc_aligned(n, a); }
-void* operator new[](std::size_t n, std::align_val_t a) { return counted_alloc_aligned(n, a); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
-void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
-
-// ---- detector 3: --wrap=malloc,calloc,realloc ---------------------------------------------------
-#if defined(SLUNGLOAD_TEST_WRAP_MALLOC)
-extern "C" {
-void* __real_malloc(std::size_t n);
-void* __real_calloc(std::size_t n, std::size_t s);
-void* __real_realloc(void* p, std::size_t n);
-void* __wrap_malloc(std::size_t n) {
-  if (noalloc::armed.load()) noalloc::malloc_violations.fetch_add(1);
-  return __real_malloc(n);
-}
-void* __wrap_calloc(std::size_t n, std::size_t s) {
-  if (noalloc::armed.load()) noalloc::malloc_violations.fetch_add(1);
-  return __real_calloc(n, s);
-}
-void* __wrap_realloc(void* p, std::size_t n) {
-  if (noalloc::armed.load()) noalloc::malloc_violations.fetch_add(1);
-  return __real_realloc(p, n);
-}
-}
-#endif
+#include "support/heap_guard.hpp"
 
 namespace {
 using namespace slungload;
 
-/// Arms every detector for the lifetime of the guard.
-struct NoAllocGuard {
-  NoAllocGuard() {
-    noalloc::reset();
-    Eigen::internal::set_is_malloc_allowed(false);
-    noalloc::armed = true;
-  }
-  ~NoAllocGuard() {
-    noalloc::armed = false;
-    Eigen::internal::set_is_malloc_allowed(true);
-  }
-};
+using test_support::HeapGuard;
 
-TEST(NoAlloc, DetectorsFireOnRealAllocations) {
-  long eigen = 0, news = 0, mallocs = 0;
-  {
-    NoAllocGuard g;
-    Eigen::MatrixXd m = Eigen::MatrixXd::Random(7, 7);  // heap (aligned_malloc -> malloc)
-    volatile double sink = m.sum();
-    (void)sink;
-    int* volatile p = new int(3);
-    delete p;
-    eigen = noalloc::eigen_violations;
-    news = noalloc::new_violations;
-    mallocs = noalloc::malloc_violations;
-  }
-  EXPECT_GE(eigen, 1) << "Eigen's runtime malloc check is not live";
-  EXPECT_GE(news, 1) << "operator new replacement is not live";
-#if defined(SLUNGLOAD_TEST_WRAP_MALLOC)
-  EXPECT_GE(mallocs, 1) << "--wrap=malloc is not live";
-#else
-  (void)mallocs;
-#endif
+/// Runs f under a fresh guard and returns what it saw (f's own objects are destroyed inside).
+template <class F>
+test_support::HeapCalls seen(F f) {
+  HeapGuard g;
+  f();
+  g.stop();
+  return g.calls();
+}
+
+TEST(HeapGuard, SeesEveryRouteToTheHeap) {
+  // The positive control: each of these must be seen, or a "0 heap calls" below means nothing.
+  std::printf("heap guard route: %s\n", test_support::heap_guard_route());
+  EXPECT_GE(seen([] { Eigen::MatrixXd m = Eigen::MatrixXd::Random(7, 7);
+                      volatile double sink = m.sum(); (void)sink; }).allocations, 1)
+      << "Eigen's aligned_malloc";
+  EXPECT_GE(seen([] { int* volatile p = new int(3); delete p; }).allocations, 1) << "new";
+  EXPECT_GE(seen([] { int* volatile p = new int[9]; delete[] p; }).allocations, 1) << "new[]";
+  struct alignas(64) Wide { double v[8]; };
+  EXPECT_GE(seen([] { Wide* volatile p = new Wide(); delete p; }).allocations, 1)
+      << "aligned new";
+  EXPECT_GE(seen([] { int* volatile p = new (std::nothrow) int(1); delete p; }).allocations, 1)
+      << "nothrow new";
+  EXPECT_GE(seen([] { void* volatile p = std::malloc(24); std::free(p); }).allocations, 1)
+      << "malloc";
+  EXPECT_GE(seen([] { void* volatile p = std::calloc(3, 8); std::free(p); }).allocations, 1)
+      << "calloc";
+  EXPECT_GE(seen([] { void* p = std::malloc(8); void* volatile q = std::realloc(p, 4096);
+                      std::free(q); }).allocations, 2) << "realloc";
+  EXPECT_GE(seen([] { void* volatile p = std::aligned_alloc(64, 128); std::free(p); }).allocations,
+            1) << "aligned_alloc";
+  EXPECT_GE(seen([] { std::vector<double> v(100); v.push_back(1.0); }).allocations, 1)
+      << "std::vector";
+  EXPECT_GE(seen([] { void* volatile p = std::malloc(24); std::free(p); }).frees, 1) << "free";
+  // and nothing is seen where nothing happens (a fixed-size matrix lives on the stack)
+  EXPECT_EQ(seen([] { Eigen::Matrix<double, 26, 26> m = Eigen::Matrix<double, 26, 26>::Identity();
+                      volatile double sink = m.sum(); (void)sink; }).total(), 0);
 }
 
 using fixtures::Trim;
@@ -203,19 +112,16 @@ void run_case(const Case& c) {
   bool gains_ok = false;
   WarmStartResult ws;
   VectorU u;
-  long violations = 0;
-  {
-    NoAllocGuard g;
+  const test_support::HeapCalls heap = seen([&] {
     if (c.lqr_start) ws = closed_loop_warm_start(s, model, lqr, x0, 1e-3);
     st1 = s.solve(x0);
     st2 = s.solve(x0);  // warm start from the optimum
     J = s.rollout(x0);
     gains_ok = s.compute_gains(0.0);
     s.feedback_control(10, x0, u);
-    violations = noalloc::total();
-  }
-  EXPECT_EQ(violations, 0) << "eigen " << noalloc::eigen_violations << " new "
-                           << noalloc::new_violations << " malloc " << noalloc::malloc_violations;
+  });
+  EXPECT_EQ(heap.total(), 0) << heap.allocations << " allocations, " << heap.frees
+                           << " frees (" << test_support::heap_guard_route() << ")";
   if (c.lqr_start) {
     EXPECT_TRUE(ws.ok);
   }
@@ -240,39 +146,6 @@ TEST(NoAlloc, SolveWithStateRegularization) {
 }
 TEST(NoAlloc, LqrWarmStartAndSolve) {
   run_case(Case{1200.0, true, true, IlqrRegularization::kControl, true});
-}
-
-// StaticStorage (storage.hpp): not even the set-up touches the heap. The firmware program of
-// the Cortex-M7 test (the float MPC with its whole workspace inside the object, the float
-// plant, the references) is constructed into static memory and flies both references with
-// every detector armed from before the constructor to after the last control step.
-TEST(NoAlloc, StaticStorageFloatMpcFromSetUpToTheLastStep) {
-  using Program = firmware::Program<float, std::chrono::steady_clock>;
-  alignas(Program) static unsigned char storage[sizeof(Program)];
-  struct Sink {
-    long rows = 0;
-    void operator()(int, const double*, int) { ++rows; }
-  } sink;
-  firmware::FlightResult r[2];
-  Program* prog = nullptr;
-  {
-    NoAllocGuard g;
-    prog = new (storage) Program();  // placement: no allocation
-    ASSERT_TRUE(prog->ok());
-    const auto zero = [] { return 0ull; };
-    for (int i = 0; i < 2; ++i) r[i] = prog->fly(static_cast<firmware::Path>(i), zero, sink);
-    EXPECT_EQ(noalloc::eigen_violations, 0);
-    EXPECT_EQ(noalloc::new_violations, 0);
-    EXPECT_EQ(noalloc::malloc_violations, 0);
-  }
-  EXPECT_EQ(prog->controller().solver().heap_bytes(), 0u);
-  for (int i = 0; i < 2; ++i) {
-    EXPECT_EQ(r[i].steps, firmware::kSteps);
-    EXPECT_GT(r[i].replans, 0);
-    EXPECT_FALSE(r[i].diverged);
-  }
-  EXPECT_EQ(sink.rows, 2L * firmware::kSteps / firmware::kRowEvery);
-  prog->~Program();
 }
 
 }  // namespace

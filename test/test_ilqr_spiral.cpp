@@ -16,10 +16,10 @@
 
 #include <Eigen/Dense>
 
-#include "slungload/discrete.hpp"
-#include "slungload/ilqr.hpp"
-#include "slungload/ilqr_warm_start.hpp"
-#include "slungload/lqr.hpp"
+#include "slungload/model/discrete.hpp"
+#include "slungload/solvers/ilqr.hpp"
+#include "slungload/control/ilqr_warm_start.hpp"
+#include "slungload/control/lqr.hpp"
 #include "support/fixtures.hpp"
 
 namespace {

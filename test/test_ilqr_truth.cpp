@@ -22,8 +22,8 @@
 
 #include <Eigen/Dense>
 
-#include "slungload/ilqr.hpp"
-#include "slungload/riccati.hpp"
+#include "slungload/solvers/ilqr.hpp"
+#include "slungload/solvers/riccati.hpp"
 #include "support/fixtures.hpp"
 
 namespace {

@@ -22,7 +22,7 @@
 
 #include <unsupported/Eigen/MatrixFunctions>
 
-#include "slungload/lqr.hpp"
+#include "slungload/control/lqr.hpp"
 #include "support/fixtures.hpp"
 
 namespace {

@@ -1,18 +1,8 @@
 // Slung-load LQR (lqr.hpp) at the hover trim, with oracles independent of the solver:
 // the DARE residual and gain by the explicit textbook formula, the closed-loop spectrum,
 // PBH rank tests by SVD, an analytic unobservable mode for the paper's weights, and the
-// saturation arithmetic. Also checks that design and control do not touch the heap.
-
-// Heap guard: must precede every Eigen include of this translation unit. With
-// EIGEN_RUNTIME_NO_MALLOC, Eigen calls eigen_assert(is_malloc_allowed()) before each heap
-// allocation; eigen_assert is redefined to count instead of abort (and to stay active under
-// NDEBUG).
-#define EIGEN_RUNTIME_NO_MALLOC
-static int g_eigen_assert_failures = 0;
-#define eigen_assert(x)                  \
-  do {                                   \
-    if (!(x)) ++g_eigen_assert_failures; \
-  } while (false)
+// saturation arithmetic. Also checks that design and control do not touch the heap (the
+// heap guard of test/support/heap_guard.hpp: every malloc-family call of the process).
 
 #include <gtest/gtest.h>
 
@@ -21,16 +11,17 @@ static int g_eigen_assert_failures = 0;
 #include <complex>
 #include <cstdio>
 #include <cstdlib>
+#include <limits>
 #include <memory>
 #include <new>
 #include <vector>
 
 #include <Eigen/SVD>
 
-#include "slungload/lqr.hpp"
+#include "slungload/control/lqr.hpp"
 #include "support/fixtures.hpp"
 
-#include "support/alloc_counter.hpp"
+#include "support/heap_guard.hpp"
 
 namespace {
 using namespace slungload;
@@ -269,29 +260,33 @@ TEST_F(HoverLqr, DesignAndControlDoNotAllocate) {
   VectorU u;
   VectorX x = x_trim;
   x(x_pos(qi::kXP)) += 0.1;
-  const long news_before = g_operator_new_calls.load();
-  g_eigen_assert_failures = 0;
-  Eigen::internal::set_is_malloc_allowed(false);
+  VectorX x_bad = x;
+  x_bad(x_pos(qi::kBeta1)) = std::numeric_limits<double>::quiet_NaN();
+  test_support::HeapGuard guard;
   const DareStatus st = design_lqr(*lqr, model, x_trim, u_trim, w, *solver);
   bool limited = false;
-  for (int i = 0; i < 1000; ++i)
+  int fallbacks = 0;
+  for (int i = 0; i < 1000; ++i) {
     limited = lqr->control(0.0, x, x_trim, u) != ControlStatus::kOk || limited;
-  Eigen::internal::set_is_malloc_allowed(true);
-  const long news = g_operator_new_calls.load() - news_before;
+    // the fallback path: a rejected measurement holds the trim
+    fallbacks += lqr->control(0.0, x_bad, x_trim, u) == ControlStatus::kFallback ? 1 : 0;
+  }
+  guard.stop();
   EXPECT_EQ(st, DareStatus::kOk);
   EXPECT_FALSE(limited);
+  EXPECT_EQ(fallbacks, 1000);
   std::printf("workspace: sizeof(SlungLoadDareSolver) = %zu B, sizeof(SlungLoadLqr) = %zu B\n",
               sizeof(SlungLoadDareSolver), sizeof(SlungLoadLqr));
-  EXPECT_EQ(g_eigen_assert_failures, 0) << "Eigen allocated on the heap (or an assert failed)";
-  EXPECT_EQ(news, 0);
+  EXPECT_EQ(guard.calls().total(), 0) << "heap calls (" << test_support::heap_guard_route()
+                                       << ")";
   // Control experiment: the guard does see a heap allocation by Eigen.
-  Eigen::internal::set_is_malloc_allowed(false);
+  test_support::HeapGuard control;
   {
     Eigen::MatrixXd heap(4, 4);
     heap.setZero();
   }
-  Eigen::internal::set_is_malloc_allowed(true);
-  EXPECT_GT(g_eigen_assert_failures, 0);
+  control.stop();
+  EXPECT_GT(control.calls().allocations, 0);
 }
 
 }  // namespace

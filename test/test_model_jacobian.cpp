@@ -15,8 +15,8 @@
 #include <cmath>
 #include <random>
 
-#include "slungload/discrete.hpp"
-#include "slungload/model_jacobian.hpp"
+#include "slungload/model/discrete.hpp"
+#include "slungload/model/model_jacobian.hpp"
 #include "support/fixtures.hpp"
 
 namespace {

@@ -1,4 +1,4 @@
-// Independent oracles for the hand-derived model of include/slungload/model.hpp.
+// Independent oracles for the hand-derived model of include/slungload/model/model.hpp.
 //
 // Nothing here asserts a number copied from the model's own output. The oracle is a second,
 // deliberately naive model written in this file straight from section 2 of the paper:
@@ -33,10 +33,10 @@
 #include <Eigen/LU>
 #include <unsupported/Eigen/AutoDiff>
 
-#include "slungload/kinematics.hpp"
-#include "slungload/model.hpp"
-#include "slungload/params.hpp"
-#include "slungload/state.hpp"
+#include "slungload/model/kinematics.hpp"
+#include "slungload/model/model.hpp"
+#include "slungload/model/params.hpp"
+#include "slungload/model/state.hpp"
 
 namespace {
 

@@ -1,5 +1,7 @@
 // The receding-horizon MPC (mpc.hpp): closed loop on the discrete plant against the LQR,
-// fallback and recovery, non-finite measurements, and no allocation over 100,000 calls.
+// fallback and recovery, non-finite measurements, every replan failure driven through the
+// solver itself (no descent, a backward pass failing at maximal regularisation, a cost above
+// max_cost), wrapped angles, and no heap call over 100,000 calls and on every fallback path.
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -11,15 +13,16 @@
 #include <string>
 #include <random>
 
-#include "slungload/closed_loop.hpp"
-#include "slungload/discrete_plant.hpp"
-#include "slungload/disturbance_observer.hpp"
-#include "slungload/hover.hpp"
-#include "slungload/lqr.hpp"
-#include "slungload/mpc.hpp"
-#include "slungload/reference_paths.hpp"
+#include "slungload/closed_loop/closed_loop.hpp"
+#include "slungload/closed_loop/discrete_plant.hpp"
+#include "slungload/control/disturbance_observer.hpp"
+#include "slungload/model/hover.hpp"
+#include "slungload/control/lqr.hpp"
+#include "slungload/control/mpc.hpp"
+#include "slungload/control/plan_controller.hpp"
+#include "slungload/reference/reference_paths.hpp"
 
-#include "support/alloc_counter.hpp"
+#include "support/heap_guard.hpp"
 
 
 namespace {
@@ -54,13 +57,14 @@ struct Fixture {
   }
   /// The MPC with options `o`, the stage weights, the terminal weight Qf, the rotor bounds,
   /// the reference from the trim and the LQR fallback.
-  std::unique_ptr<SlMpc> make_mpc(const PayloadReference& ref, const MpcOptions& o) const {
-    auto m = std::make_unique<SlMpc>(knot_model, o);
+  std::unique_ptr<SlMpc> make_mpc(const PayloadReference& ref, const MpcOptions& o,
+                                  const IlqrOptions& ilqr = IlqrOptions{}) const {
+    auto m = std::make_unique<SlMpc>(knot_model, o, ilqr);
     const TrackingWeights w;
     EXPECT_TRUE(m->set_weights(state_weight_matrix(w), input_weight_matrix(w), Qf));
     EXPECT_TRUE(m->set_input_bounds(VectorU::Constant(p.rotor_speed_min),
                                     VectorU::Constant(p.rotor_speed_max)));
-    m->set_reference(ref, tr.x, tr.u);
+    EXPECT_TRUE(m->set_reference(ref, tr.x, tr.u));
     m->set_fallback(&lqr);
     EXPECT_TRUE(m->valid());
     return m;
@@ -223,7 +227,14 @@ TEST(Mpc, ANonFiniteMeasurementGivesAFiniteFallbackAndNoReplan) {
   EXPECT_TRUE(nominal(mpc->control(0.03, f.tr.x, f.tr.x, u)));
 }
 
+#ifndef SLUNGLOAD_NOALLOC_STEPS
+#define SLUNGLOAD_NOALLOC_STEPS 100000
+#endif
+
 TEST(Mpc, NoAllocationOver100000ControlSteps) {
+  // The heap guard (test/support/heap_guard.hpp) sees every malloc-family call of the process
+  // (Eigen's, the standard library's, the solver's in slungload_instances). Nominal flight.
+  // (The sanitizer build flies SLUNGLOAD_NOALLOC_STEPS = 20,000: scripts/sanitize.sh.)
   Fixture f;
   const HoverReference hover(Vector3(0.0, 0.0, 1.0));
   auto mpc = f.make_mpc(hover, 20);  // a short horizon keeps the test fast
@@ -232,22 +243,352 @@ TEST(Mpc, NoAllocationOver100000ControlSteps) {
   x0(x_pos(qi::kXP)) += 0.3;
   ASSERT_TRUE(plant.reset(0.0, x0).ok());
   VectorU u;
-  const long before = g_operator_new_calls.load();
-  Eigen::internal::set_is_malloc_allowed(false);
+  constexpr int kSteps = SLUNGLOAD_NOALLOC_STEPS;
   int not_nominal = 0;
-  for (int k = 0; k < 100000; ++k) {
+  test_support::HeapGuard guard;
+  for (int k = 0; k < kSteps; ++k) {
     const ControlStatus s = mpc->control(k * 1e-3, plant.state(), f.tr.x, u);
     not_nominal += nominal(s) ? 0 : 1;
     if (!plant.advance(u, 1e-3).ok()) break;
   }
-  Eigen::internal::set_is_malloc_allowed(true);
-  EXPECT_EQ(g_operator_new_calls.load() - before, 0);
+  guard.stop();
+  EXPECT_EQ(guard.calls().total(), 0) << test_support::heap_guard_route();
   EXPECT_EQ(not_nominal, 0);
-  EXPECT_EQ(mpc->stats().calls, 100000);
-  EXPECT_EQ(mpc->stats().replans, 10000);
+  EXPECT_EQ(mpc->stats().calls, kSteps);
+  EXPECT_EQ(mpc->stats().replans, kSteps / 10);
   EXPECT_LT(std::abs(plant.state()(x_pos(qi::kXP))), 1e-3);  // settled over the hover point
 }
 
+TEST(Mpc, NoAllocationOnTheFallbackPaths) {
+  // Every path that is not the nominal law, each under the heap guard: failed replans (stale
+  // plan, then the fallback LQR, then recovery: the gappy reference), replans failing in the
+  // solver (a negative terminal weight: backward pass failed), rejected measurements (NaN,
+  // out of range) and the LQR fallback with no plan at all.
+  Fixture f;
+  const GappyReference gappy(0.2, 0.5);
+  MpcOptions o;
+  o.horizon = 20;
+  IlqrOptions il;
+  il.mu_max = 1e-6;  // so that the negative terminal weight fails the backward pass
+  auto mpc = f.make_mpc(gappy, o, il);
+  const GappyReference never(0.0, 1e9);
+  auto no_plan = f.make_mpc(never, 20);
+  DiscretePlant<SlungLoadDiscrete> plant(f.plant_model);
+  ASSERT_TRUE(plant.reset(0.0, f.tr.x).ok());
+  const TrackingWeights w;
+  const MatrixXX Qf_bad = -1e6 * MatrixXX::Identity();
+  VectorX bad = f.tr.x;
+  VectorU u, u2;
+  std::int64_t fallbacks = 0, solver_failures = 0;
+  test_support::HeapGuard guard;
+  for (int k = 0; k < 1500; ++k) {
+    const double t = k * 1e-3;
+    if (k == 800) mpc->set_weights(state_weight_matrix(w), input_weight_matrix(w), Qf_bad);
+    if (k == 1100) mpc->set_weights(state_weight_matrix(w), input_weight_matrix(w), f.Qf);
+    if (k % 7 == 3) {  // a rejected measurement
+      bad = plant.state();
+      bad(x_pos(qi::kTheta2)) = (k % 2 == 0) ? std::numeric_limits<double>::quiet_NaN() : 1e5;
+      fallbacks += mpc->control(t, bad, f.tr.x, u) == ControlStatus::kFallback ? 1 : 0;
+    } else {
+      fallbacks += mpc->control(t, plant.state(), f.tr.x, u) == ControlStatus::kFallback ? 1 : 0;
+    }
+    if (mpc->stats().last_solve == IlqrStatus::kBackwardPassFailed) ++solver_failures;
+    no_plan->control(t, plant.state(), f.tr.x, u2);
+    if (!plant.advance(u, 1e-3).ok()) break;
+  }
+  guard.stop();
+  EXPECT_EQ(guard.calls().total(), 0) << test_support::heap_guard_route();
+  EXPECT_GT(mpc->stats().failed_replans, 30);   // the gap and the bad terminal weight
+  EXPECT_GT(solver_failures, 0);
+  EXPECT_GT(mpc->stats().rejected_measurements, 200);
+  EXPECT_GT(fallbacks, 500);
+  EXPECT_EQ(no_plan->stats().fallback_steps, 1500);
+  EXPECT_TRUE(mpc->plan_fresh());  // recovered after the weights were restored
+}
+
+// ---- replan failures driven through the solver itself --------------------------------------
+
+/// Flies `mpc` on the 1 ms discrete plant from x0 for `steps` calls; returns the statuses.
+struct FlightCount {
+  int nominal = 0, fallback = 0, failed = 0;
+};
+FlightCount fly_count(const Fixture& f, SlMpc& mpc, const VectorX& x0, int steps,
+                      bool compare_with_lqr) {
+  DiscretePlant<SlungLoadDiscrete> plant(f.plant_model);
+  EXPECT_TRUE(plant.reset(0.0, x0).ok());
+  FlightCount c;
+  VectorU u, u_lqr;
+  for (int k = 0; k < steps; ++k) {
+    const double t = k * 1e-3;
+    const ControlStatus s = mpc.control(t, plant.state(), f.tr.x, u);
+    EXPECT_TRUE(u.allFinite());
+    c.nominal += nominal(s) ? 1 : 0;
+    c.fallback += s == ControlStatus::kFallback ? 1 : 0;
+    c.failed += s == ControlStatus::kFailed ? 1 : 0;
+    if (compare_with_lqr && !mpc.has_plan()) {  // no plan was ever accepted: the LQR flies
+      f.lqr.control(t, plant.state(), f.tr.x, u_lqr);
+      EXPECT_EQ(u, u_lqr) << t;
+    }
+    if (!plant.advance(u, 1e-3).ok()) break;
+  }
+  return c;
+}
+
+VectorX hover_offset(const Fixture& f) {
+  VectorX x0 = f.tr.x;
+  x0(x_pos(qi::kXP)) += 0.4;
+  x0(x_pos(qi::kZP)) -= 0.2;
+  x0(x_pos(qi::kPhi1)) += 0.2;
+  x0(x_pos(qi::kTheta2)) -= 0.2;
+  return x0;
+}
+
+TEST(MpcSolverFailures, ACostAboveMaxCostIsAFailedReplan) {
+  // max_cost below the cost of any plan from an offset: every replan is refused, whatever
+  // the solver's status, and the fallback LQR flies (kFallback), never the refused plan.
+  Fixture f;
+  const HoverReference hover(Vector3(0.0, 0.0, 1.0));
+  MpcOptions o;
+  o.horizon = 20;
+  o.max_cost = 1e-3;
+  auto mpc = f.make_mpc(hover, o);
+  const FlightCount c = fly_count(f, *mpc, hover_offset(f), 200, true);
+  EXPECT_EQ(c.nominal, 0);
+  EXPECT_EQ(c.fallback, 200);
+  EXPECT_FALSE(mpc->has_plan());
+  EXPECT_EQ(mpc->stats().failed_replans, mpc->stats().replans);
+  EXPECT_EQ(mpc->stats().replans, 20);
+}
+
+TEST(MpcSolverFailures, ABackwardPassFailingAtMaximalRegularisationIsAFailedReplan) {
+  // A negative definite terminal weight makes Quu = R + B^T P B indefinite at the last
+  // knots; with mu_max small the regularisation cannot repair it and the solver returns
+  // kBackwardPassFailed: the MPC refuses the replan.
+  Fixture f;
+  const HoverReference hover(Vector3(0.0, 0.0, 1.0));
+  MpcOptions o;
+  o.horizon = 20;
+  IlqrOptions il;
+  il.mu_min = 1e-8;
+  il.mu_max = 1e-6;
+  auto mpc = f.make_mpc(hover, o, il);
+  const TrackingWeights w;
+  ASSERT_TRUE(mpc->set_weights(state_weight_matrix(w), input_weight_matrix(w),
+                               -1e6 * MatrixXX::Identity()));
+  const FlightCount c = fly_count(f, *mpc, hover_offset(f), 200, true);
+  EXPECT_EQ(mpc->stats().last_solve, IlqrStatus::kBackwardPassFailed)
+      << to_string(mpc->stats().last_solve);
+  EXPECT_EQ(c.nominal, 0);
+  EXPECT_EQ(c.fallback, 200);
+  EXPECT_EQ(mpc->stats().failed_replans, mpc->stats().replans);
+}
+
+TEST(MpcSolverFailures, AReplanWhoseLineSearchRejectsEveryStepIsAFailedReplan) {
+  // One real-time iteration whose only trial (max_line_search = 1, alpha = 1) must realise
+  // 99.99999 % of the LQ model's predicted decrease: from a large offset the nonlinear
+  // rollout never does, so the line search rejects the step. The solver says so
+  // (kStepRejected; before, kIterationLimit, which the MPC flew as a fresh plan) and the
+  // MPC refuses the replan. With 3 iterations and mu_max reached: kNoDescent, refused too.
+  Fixture f;
+  const HoverReference hover(Vector3(0.0, 0.0, 1.0));
+  for (int iterations : {1, 3}) {
+    MpcOptions o;
+    o.horizon = 20;
+    o.iterations = iterations;
+    IlqrOptions il;
+    il.max_line_search = 1;
+    il.armijo = 0.9999999;
+    il.mu_min = 1e-8;
+    il.mu_max = 1e-7;
+    auto mpc = f.make_mpc(hover, o, il);
+    const FlightCount c = fly_count(f, *mpc, hover_offset(f), 1, true);
+    const IlqrStatus st = mpc->stats().last_solve;
+    EXPECT_EQ(st, iterations == 1 ? IlqrStatus::kStepRejected : IlqrStatus::kNoDescent)
+        << iterations << ": " << to_string(st);
+    EXPECT_TRUE(mpc->solver().stats().last_step_rejected);
+    EXPECT_EQ(mpc->stats().failed_replans, 1);
+    EXPECT_FALSE(mpc->has_plan());
+    EXPECT_EQ(c.fallback, 1);
+  }
+}
+
+TEST(MpcSolverFailures, AFailingSolverAfterAGoodPlanFliesTheStalePlanThenTheLqrThenRecovers) {
+  // 0.3 s of good replans, then the terminal weight turns negative (every replan fails in the
+  // backward pass): the last accepted plan is flown while it covers t (20 knots x 10 ms =
+  // 0.2 s, kFallback), then the LQR; restoring the weight at 0.8 s recovers at the next replan.
+  Fixture f;
+  const HoverReference hover(Vector3(0.0, 0.0, 1.0));
+  MpcOptions o;
+  o.horizon = 20;
+  IlqrOptions il;
+  il.mu_max = 1e-6;
+  auto mpc = f.make_mpc(hover, o, il);
+  const TrackingWeights w;
+  DiscretePlant<SlungLoadDiscrete> plant(f.plant_model);
+  VectorX x0 = f.tr.x;
+  x0(x_pos(qi::kXP)) += 0.05;
+  ASSERT_TRUE(plant.reset(0.0, x0).ok());
+  VectorU u, u_lqr;
+  int stale = 0, lqr = 0, recovered = 0;
+  for (int k = 0; k < 1200; ++k) {
+    const double t = k * 1e-3;
+    if (k == 300) {
+      ASSERT_TRUE(mpc->set_weights(state_weight_matrix(w), input_weight_matrix(w),
+                                   -1e6 * MatrixXX::Identity()));
+    }
+    if (k == 800) {
+      ASSERT_TRUE(mpc->set_weights(state_weight_matrix(w), input_weight_matrix(w), f.Qf));
+    }
+    const ControlStatus s = mpc->control(t, plant.state(), f.tr.x, u);
+    if (t < 0.2995) {
+      EXPECT_TRUE(nominal(s)) << t;
+    }
+    if (t > 0.3005 && t < 0.4885) {  // the plan of 0.29 s covers t < 0.49 s
+      EXPECT_EQ(s, ControlStatus::kFallback) << t;
+      EXPECT_FALSE(mpc->plan_fresh());
+      ++stale;
+    }
+    if (t > 0.4905 && t < 0.7995) {
+      EXPECT_EQ(s, ControlStatus::kFallback) << t;
+      f.lqr.control(t, plant.state(), f.tr.x, u_lqr);
+      EXPECT_EQ(u, u_lqr) << t;
+      ++lqr;
+    }
+    if (t > 0.8005) {
+      EXPECT_TRUE(nominal(s)) << t;
+      ++recovered;
+    }
+    ASSERT_TRUE(plant.advance(u, 1e-3).ok()) << t;
+  }
+  EXPECT_TRUE(ilqr_plan_accepted(mpc->stats().last_solve, true))
+      << to_string(mpc->stats().last_solve);
+  EXPECT_GT(stale, 180);
+  EXPECT_GT(lqr, 300);
+  EXPECT_GT(recovered, 390);
+}
+
+// ---- the command is finite and inside the bounds whatever happens ---------------------------
+
+TEST(MpcCommand, ANonFiniteTrimIsRefusedAndEveryFallbackStaysFiniteInsideTheBounds) {
+  Fixture f;
+  const HoverReference hover(Vector3(0.0, 0.0, 1.0));
+  auto mpc = f.make_mpc(hover, 20);
+  VectorX x_nan = f.tr.x;
+  x_nan(3) = std::numeric_limits<double>::quiet_NaN();
+  VectorU u_nan = f.tr.u;
+  u_nan(2) = std::numeric_limits<double>::infinity();
+  EXPECT_FALSE(mpc->set_reference(hover, x_nan, f.tr.u));
+  EXPECT_FALSE(mpc->set_reference(hover, f.tr.x, u_nan));
+  EXPECT_FALSE(mpc->set_reference(hover, f.tr.x, f.tr.u, std::nan("")));
+  // the refused calls changed nothing: the MPC flies as before
+  VectorU u;
+  EXPECT_TRUE(nominal(mpc->control(0.0, f.tr.x, f.tr.x, u)));
+  // a trim outside the rotor bounds, with no fallback LQR and a measurement rejected: the
+  // fallback command is the trim clamped into the bounds
+  auto m2 = f.make_mpc(hover, 20);
+  m2->set_fallback(nullptr);
+  VectorU u_high = VectorU::Constant(5000.0);
+  ASSERT_TRUE(m2->set_reference(hover, f.tr.x, u_high));
+  VectorX bad = f.tr.x;
+  bad(0) = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_EQ(m2->control(0.0, bad, f.tr.x, u), ControlStatus::kFallback);
+  EXPECT_TRUE(u.allFinite());
+  EXPECT_EQ(u, VectorU::Constant(f.p.rotor_speed_max));
+}
+
+TEST(MpcCommand, AHugeFiniteTimeGivesAFiniteCommandInsideTheBounds) {
+  // (t - t_plan) / h of a huge t would overflow the integer knot index: the range is checked
+  // before every cast (UBSan in scripts/sanitize.sh would report the overflow).
+  Fixture f;
+  const HoverReference hover(Vector3(0.0, 0.0, 1.0));
+  auto mpc = f.make_mpc(hover, 20);
+  VectorU u;
+  ASSERT_TRUE(nominal(mpc->control(0.0, f.tr.x, f.tr.x, u)));
+  for (double t : {1e12, 1e300, 0.01, 1e18 + 0.01}) {
+    const ControlStatus s = mpc->control(t, f.tr.x, f.tr.x, u);
+    EXPECT_TRUE(u.allFinite()) << t;
+    for (int i = 0; i < kNu; ++i) {
+      EXPECT_GE(u(i), f.p.rotor_speed_min) << t;
+      EXPECT_LE(u(i), f.p.rotor_speed_max) << t;
+    }
+    (void)s;
+  }
+}
+
+// ---- wrapped angles ------------------------------------------------------------------------
+
+/// Every angle of x (rope angles, Euler angles) moved into [0, 2 pi): an estimator's other
+/// convention. The physical state is the same.
+VectorX wrapped_to_0_2pi(VectorX x) {
+  for (int i = qi::kAlpha1; i < kNq; ++i) {
+    double a = std::fmod(x(x_pos(i)), 2.0 * kPi);
+    if (a < 0.0) a += 2.0 * kPi;
+    x(x_pos(i)) = a;
+  }
+  return x;
+}
+
+TEST(WrappedAngles, EveryControllerFliesAWrappedMeasurementAsTheSameState) {
+  // Oracle: the physics is 2 pi periodic in every angle, so a measurement whose angles are
+  // reported in [0, 2 pi) (beta_2 = -45 deg reads 315 deg, a small negative yaw reads
+  // ~6.28 rad) is the same state: every controller must fly the same trajectory as with the
+  // unwrapped measurement (up to the rounding of the wrap), where a raw difference would be
+  // a 2 pi error and a saturated command. The LQR, the plan controller (an iLQR plan of the
+  // hover) and the MPC, 2 s from a yaw offset that crosses zero.
+  Fixture f;
+  const HoverReference hover(Vector3(0.0, 0.0, 1.0));
+  VectorX x0 = f.tr.x;
+  x0(x_pos(qi::kPsi1)) = -0.05;
+  x0(x_vel(qi::kPsi1)) = 0.2;  // crosses yaw 0 (and so 2 pi in [0, 2 pi)) within 0.3 s
+  x0(x_pos(qi::kXP)) += 0.05;
+  constexpr int kSteps = 2000;
+  // the iLQR plan of the hover from x0 (flown by the plan controller)
+  Ilqr<SlungLoadDiscrete> plan(f.plant_model, kSteps);
+  const TrackingWeights w;
+  ASSERT_TRUE(plan.set_weights(state_weight_matrix(w), input_weight_matrix(w),
+                               state_weight_matrix(w)));
+  ASSERT_TRUE(plan.set_input_bounds(VectorU::Constant(f.p.rotor_speed_min),
+                                    VectorU::Constant(f.p.rotor_speed_max)));
+  for (int t = 0; t <= kSteps; ++t) plan.set_reference(t, f.tr.x);
+  plan.set_input_reference(f.tr.u);
+  plan.set_controls(f.tr.u);
+  const IlqrStatus ps = plan.solve(x0);
+  ASSERT_TRUE(ilqr_plan_accepted(ps, true)) << to_string(ps);
+  for (int c = 0; c < 3; ++c) {
+    double max_diff = 0.0, max_du = 0.0;
+    std::unique_ptr<SlMpc> mpc[2];
+    std::unique_ptr<PlanController<Ilqr<SlungLoadDiscrete>>> pc[2];
+    DiscretePlant<SlungLoadDiscrete> plant[2] = {DiscretePlant<SlungLoadDiscrete>(f.plant_model),
+                                                 DiscretePlant<SlungLoadDiscrete>(f.plant_model)};
+    for (int r = 0; r < 2; ++r) {
+      ASSERT_TRUE(plant[r].reset(0.0, x0).ok());
+      mpc[r] = f.make_mpc(hover, 20);
+      pc[r] = std::make_unique<PlanController<Ilqr<SlungLoadDiscrete>>>(f.tr.u);
+      ASSERT_TRUE(pc[r]->arm(plan, 0.0, 1e-3));
+    }
+    VectorU u[2];
+    for (int k = 0; k < kSteps; ++k) {
+      const double t = k * 1e-3;
+      for (int r = 0; r < 2; ++r) {
+        const VectorX xm = r == 0 ? plant[r].state() : wrapped_to_0_2pi(plant[r].state());
+        ControlStatus s = ControlStatus::kFailed;
+        if (c == 0) s = f.lqr.control(t, xm, f.tr.x, u[r]);
+        if (c == 1) s = pc[r]->control(t, xm, f.tr.x, u[r]);
+        if (c == 2) s = mpc[r]->control(t, xm, f.tr.x, u[r]);
+        EXPECT_TRUE(nominal(s)) << c << " " << r << " " << t;
+        ASSERT_TRUE(plant[r].advance(u[r], 1e-3).ok()) << c << " " << r << " " << t;
+      }
+      max_du = std::max(max_du, (u[0] - u[1]).cwiseAbs().maxCoeff());
+      max_diff = std::max(max_diff, (plant[0].state() - plant[1].state()).cwiseAbs().maxCoeff());
+    }
+    std::printf("controller %d: max |u - u_wrapped| %.2e rad/s, max state difference %.2e\n", c,
+                max_du, max_diff);
+    EXPECT_GT(wrapped_to_0_2pi(x0)(x_pos(qi::kPsi1)), 6.0);  // the wrap really happens
+    // the rounding of the wrap (~1e-15 rad) amplified by the unstable loop over 2 s
+    EXPECT_LT(max_du, 1e-6) << c;
+    EXPECT_LT(max_diff, 1e-8) << c;
+  }
+}
 
 // ---- offset-free MPC: the external forces of the discrete model and the observer ------------
 
@@ -521,15 +862,18 @@ TEST(OffsetFree, EstimationRemovesTheSteadyHoverOffsetUnderConstantWind) {
   // Hover under a steady wind-like force with the campaign's sensor noise. Without the
   // estimate the MPC's nominal model does not know the force and the payload settles away
   // from the hover point (no integral action); with it the offset must vanish up to noise.
+  // Three runs: 0 without the estimate, 1 with it, 2 the oracle: the MPC told the true force
+  // (its model's external forces set to it, no estimate), the best any estimate can do.
   Fixture f;
   const HoverReference hover(Vector3(0.0, 0.0, 1.0));
-  double offset[2] = {0.0, 0.0};
-  for (int with = 0; with < 2; ++with) {
+  double offset[3] = {0.0, 0.0, 0.0};
+  for (int with = 0; with < 3; ++with) {
     MpcOptions o;
     o.horizon = 50;
     o.estimate_disturbance = with == 1;
     auto mpc = f.make_mpc(hover, o);
     ASSERT_TRUE(mpc->valid());
+    if (with == 2) mpc->solver().mutable_model().set_external_forces(windy_forces());
     const auto c = [&](double t, const VectorX& xm, VectorU& u) {
       EXPECT_TRUE(nominal(mpc->control(t, xm, f.tr.x, u)));
     };
@@ -542,19 +886,25 @@ TEST(OffsetFree, EstimationRemovesTheSteadyHoverOffsetUnderConstantWind) {
     });
     mean /= n;
     offset[with] = mean.norm();
+    static const char* const kName[3] = {"off", "on", "true force given"};
     std::printf("estimate %s: mean payload offset over the last second %s (|.| %.4f m), "
-                "failed replans %ld\n", with ? "on" : "off", fmt(mean).c_str(), offset[with],
-                mpc->stats().failed_replans);
+                "failed replans %ld\n", kName[with], fmt(mean).c_str(), offset[with],
+                static_cast<long>(mpc->stats().failed_replans));
   }
-  // Measured: 0.024 m without, 0.004 m with (horizon 50). What remains with the estimate is
-  // not the observer's (it converges to 1e-3 N, ObserverConvergesToAKnownConstantForce) but
-  // the MPC's cost: the reference states and input reference stay the nominal trim's, so
-  // the tilted steady state the force requires costs something and the finite horizon and
-  // terminal weight P_inf (cross terms between position and angles) trade a few mm of
-  // position for it. A steady-state target selector would remove it (not done).
-  EXPECT_GT(offset[0], 0.015);
-  EXPECT_LT(offset[1], 0.006);
-  EXPECT_LT(offset[1], 0.3 * offset[0]);
+  // The bounds, none of them from this test's own output:
+  //  - the test means something only if the force visibly moves the payload: the offset
+  //    without the estimate is at least 5 sigma of the payload position noise (fly_windy:
+  //    sigma = 2 mm; the mean over 1000 samples is far less noisy still);
+  //  - requirement of an offset-free MPC: the estimate removes at least 3/4 of it;
+  //  - oracle: the estimate does as well as the true force, up to 2 sigma of the position
+  //    noise (what the estimate cannot do better: the true force is known exactly). What the
+  //    true force leaves is the MPC's cost (the reference stays the nominal trim's, so the
+  //    tilted steady state the force requires costs something); a steady-state target
+  //    selector would remove that too (not done).
+  constexpr double kSigma = 0.002;
+  EXPECT_GT(offset[0], 5.0 * kSigma);
+  EXPECT_LT(offset[1], 0.25 * offset[0]);
+  EXPECT_LT(offset[1], offset[2] + 2.0 * kSigma);
 }
 
 }  // namespace

@@ -9,10 +9,10 @@
 #include <string>
 #include <vector>
 
-#include "slungload/model.hpp"
-#include "slungload/params.hpp"
-#include "slungload/state.hpp"
-#include "slungload/constants.hpp"
+#include "slungload/model/model.hpp"
+#include "slungload/model/params.hpp"
+#include "slungload/model/state.hpp"
+#include "slungload/model/constants.hpp"
 #include "support/fixtures.hpp"
 
 namespace {

@@ -9,7 +9,7 @@
 // a growth factor; we allow kGrowth = 100 for a run of 1e3-1e4 steps, and for a run restarted
 // at every update one local tolerance per restarted interval (the order-1 restart steps are
 // the ones that reach the tolerance). Each bound below is written out where it is used.
-#include "slungload/hover.hpp"
+#include "slungload/model/hover.hpp"
 #include "slungload/sim/cvode_plant.hpp"  // first: discrete.hpp needs Eigen/Core before it
 
 #include <gtest/gtest.h>
@@ -21,8 +21,8 @@
 #include <type_traits>
 #include <vector>
 
-#include "slungload/constants.hpp"
-#include "slungload/discrete.hpp"
+#include "slungload/model/constants.hpp"
+#include "slungload/model/discrete.hpp"
 
 namespace {
 

@@ -4,14 +4,6 @@
 // conditions admit, continuity at knots measured from both sides, and a heap-use counter
 // around sample().
 
-// Heap guard (as in test_lqr): Eigen's allocation check counts instead of aborting.
-#define EIGEN_RUNTIME_NO_MALLOC
-static int g_eigen_assert_failures = 0;
-#define eigen_assert(x)                  \
-  do {                                   \
-    if (!(x)) ++g_eigen_assert_failures; \
-  } while (false)
-
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -21,9 +13,9 @@ static int g_eigen_assert_failures = 0;
 #include <random>
 #include <vector>
 
-#include "slungload/reference_paths.hpp"
+#include "slungload/reference/reference_paths.hpp"
 
-#include "support/alloc_counter.hpp"
+#include "support/heap_guard.hpp"
 
 namespace slungload {
 namespace {
@@ -303,17 +295,14 @@ TEST_P(SplineRandom, EndConditionsHoldAndTheEndsAreHeldAtRest) {
 TEST_P(SplineRandom, SampleDoesNotTouchTheHeap) {
   PayloadSample q;
   const PayloadReference& r = s_;
-  const long before = g_operator_new_calls;
-  const int eigen_before = g_eigen_assert_failures;
-  Eigen::internal::set_is_malloc_allowed(false);
+  test_support::HeapGuard guard;
   double sum = 0.0;
   for (int i = -10; i < 2000; ++i) {
     r.sample(0.004 * i, q);
     sum += q.position.sum();
   }
-  Eigen::internal::set_is_malloc_allowed(true);
-  EXPECT_EQ(g_operator_new_calls.load(), before);
-  EXPECT_EQ(g_eigen_assert_failures, eigen_before);
+  guard.stop();
+  EXPECT_EQ(guard.calls().total(), 0) << test_support::heap_guard_route();
   EXPECT_TRUE(std::isfinite(sum));
 }
 

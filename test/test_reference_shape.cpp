@@ -11,10 +11,10 @@
 
 #include <cmath>
 
-#include "slungload/hover.hpp"
-#include "slungload/model.hpp"
-#include "slungload/reference_paths.hpp"
-#include "slungload/reference_shape.hpp"
+#include "slungload/model/hover.hpp"
+#include "slungload/model/model.hpp"
+#include "slungload/reference/reference_paths.hpp"
+#include "slungload/reference/reference_shape.hpp"
 
 namespace slungload {
 namespace {

@@ -16,7 +16,7 @@
 #include <thread>
 
 #include "equations.hpp"  // white box: the trim equations (src/trim)
-#include "slungload/model.hpp"
+#include "slungload/model/model.hpp"
 #include "slungload/trim/trim.hpp"
 
 namespace {
@@ -151,14 +151,15 @@ TEST(Trim, DefaultMatchesClosedForm) {
   const TrimResult r = solve_trim(p, rq);
   expect_is_trim(p, rq, r);
 
-  // The brief's closed form, written out separately from closed_form() above.
+  // Oracle: the statics of the symmetric hover by hand (free-body diagrams, written out
+  // separately from closed_form() above), against Ipopt's solution of the trim equations.
+  // Payload: two ropes at 45 deg carry its weight, 2 T sin 45 = mP g. Quadrotor k: its thrust
+  // balances its weight and the rope's pull (T s outward, T s down), so it pitches by
+  // theta = -atan2(T s, mq g + T s) and each of its 4 rotors gives a quarter of |thrust|.
   const double s = std::sin(kPi / 4), mq = p.quad[0].mass, g = p.gravity;
   const double T = p.payload_mass * g / (2 * s);
   const double theta = -std::atan2(T * s, mq * g + T * s);
   const double w = std::sqrt(std::hypot(T * s, mq * g + T * s) / (4 * p.k_thrust));
-  EXPECT_NEAR(T, 1.387, 1e-3);
-  EXPECT_NEAR(theta, -0.152649, 1e-6);
-  EXPECT_NEAR(w, 735.687, 1e-3);
 
   EXPECT_NEAR(angle(r, qi::kPhi1), 0.0, 1e-8);
   EXPECT_NEAR(angle(r, qi::kPhi2), 0.0, 1e-8);

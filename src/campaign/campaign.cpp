@@ -14,7 +14,7 @@
 #include <thread>
 
 #include "run_output.hpp"
-#include "slungload/disturbance.hpp"
+#include "slungload/closed_loop/disturbance.hpp"
 #include "slungload/sim/cvode_plant.hpp"
 
 namespace slungload::campaign {
@@ -384,7 +384,11 @@ nlohmann::json Campaign::manifest() const {
           {"rms_bound_m", opt_.rms_bound_m},
           {"ranges", ranges_to_json(opt_.ranges)},
           {"config", io::to_json(cfg_)},
-          {"shard", std::to_string(opt_.shard) + "/" + std::to_string(opt_.num_shards)}};
+          {"shard", std::to_string(opt_.shard) + "/" + std::to_string(opt_.num_shards)},
+          // the offline iLQR plan that every ilqr run flies (ilqr_plan_accepted: converged,
+          // or at its iteration limit when [ilqr] accept_iteration_limit)
+          {"ilqr_plan_status", plan_ ? to_string(plan_->status()) : "none"},
+          {"ilqr_plan_converged", plan_ && plan_->status() == IlqrStatus::kConverged}};
 }
 
 std::vector<RunRecord> fly_all(

@@ -30,7 +30,7 @@
 #include "config.hpp"
 #include "controllers.hpp"
 #include "reference_factory.hpp"
-#include "slungload/perturbation.hpp"
+#include "slungload/closed_loop/perturbation.hpp"
 
 namespace slungload::campaign {
 

@@ -1,6 +1,6 @@
 #include "controllers.hpp"
 
-#include "slungload/ilqr_warm_start.hpp"
+#include "slungload/control/ilqr_warm_start.hpp"
 
 namespace slungload::campaign {
 
@@ -116,7 +116,8 @@ std::unique_ptr<SlungLoadMpc> make_mpc(const io::ExperimentConfig& c, const trim
   if (!mpc->set_weights(Q, R, Qf)) throw SetupError("mpc: invalid weights");
   mpc->set_input_bounds(VectorU::Constant(c.params.rotor_speed_min),
                         VectorU::Constant(c.params.rotor_speed_max));
-  mpc->set_reference(reference, t.x, t.u);
+  if (!mpc->set_reference(reference, t.x, t.u))
+    throw SetupError("mpc: the trim is not finite (trim.x, trim.u)");
   mpc->set_fallback(fallback);
   return mpc;
 }

@@ -7,7 +7,7 @@
 
 #include "config.hpp"
 #include "reference_factory.hpp"
-#include "slungload/ilqr_warm_start.hpp"
+#include "slungload/control/ilqr_warm_start.hpp"
 #include "slungload/slungload.hpp"
 #include "slungload/trim/trim.hpp"
 

@@ -11,7 +11,7 @@
 
 #include "controllers.hpp"
 #include "reference_factory.hpp"
-#include "slungload/disturbance.hpp"
+#include "slungload/closed_loop/disturbance.hpp"
 #include "slungload/sim/cvode_plant.hpp"
 
 namespace slungload::campaign {

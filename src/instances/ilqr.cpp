@@ -1,6 +1,6 @@
 // The iLQR on the double slung-load model (dynamic storage, steady clock). See CMakeLists.txt.
-#include "slungload/discrete.hpp"
-#include "slungload/ilqr.hpp"
+#include "slungload/model/discrete.hpp"
+#include "slungload/solvers/ilqr.hpp"
 
 namespace slungload {
 template class Ilqr<SlungLoadDiscrete>;

@@ -1,6 +1,6 @@
 // The MPC on the double slung-load model (steady clock, dynamic storage). See CMakeLists.txt.
-#include "slungload/discrete.hpp"
-#include "slungload/mpc.hpp"
+#include "slungload/model/discrete.hpp"
+#include "slungload/control/mpc.hpp"
 
 namespace slungload {
 template class Mpc<SlungLoadDiscrete>;

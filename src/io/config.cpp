@@ -11,7 +11,7 @@
 
 #include <toml++/toml.h>
 
-#include "slungload/disturbance_observer.hpp"  // kMaxObserverDelaySteps
+#include "slungload/control/disturbance_observer.hpp"  // kMaxObserverDelaySteps
 
 namespace slungload::io {
 namespace {

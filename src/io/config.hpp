@@ -10,9 +10,9 @@
 
 #include <nlohmann/json.hpp>
 
-#include "slungload/params.hpp"
-#include "slungload/reference.hpp"
-#include "slungload/weights.hpp"
+#include "slungload/model/params.hpp"
+#include "slungload/reference/reference.hpp"
+#include "slungload/control/weights.hpp"
 
 namespace slungload::io {
 

@@ -15,7 +15,7 @@
 #include <string>
 
 #include "csv.hpp"
-#include "slungload/reference_paths.hpp"
+#include "slungload/reference/reference_paths.hpp"
 
 namespace slungload::io {
 

@@ -5,8 +5,8 @@
 #include <sstream>
 
 #include "reference_csv.hpp"
-#include "slungload/constants.hpp"
-#include "slungload/reference_paths.hpp"
+#include "slungload/model/constants.hpp"
+#include "slungload/reference/reference_paths.hpp"
 
 namespace slungload::io {
 

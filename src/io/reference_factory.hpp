@@ -12,7 +12,7 @@
 #include <utility>
 
 #include "config.hpp"
-#include "slungload/reference.hpp"
+#include "slungload/reference/reference.hpp"
 
 namespace slungload::io {
 

@@ -21,7 +21,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "slungload/closed_loop.hpp"
+#include "slungload/closed_loop/closed_loop.hpp"
 
 namespace slungload::io {
 

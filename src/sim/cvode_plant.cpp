@@ -18,8 +18,8 @@
 #include <type_traits>
 #include <utility>
 
-#include "slungload/constants.hpp"
-#include "slungload/discrete.hpp"  // continuous_jacobians (Newton methods)
+#include "slungload/model/constants.hpp"
+#include "slungload/model/discrete.hpp"  // continuous_jacobians (Newton methods)
 
 namespace slungload::sim {
 

@@ -19,9 +19,9 @@
 // (rho1, rho2 not parallel, rotor forces non-zero).
 #include <Eigen/Core>
 
-#include "slungload/model.hpp"
-#include "slungload/params.hpp"
-#include "slungload/state.hpp"
+#include "slungload/model/model.hpp"
+#include "slungload/model/params.hpp"
+#include "slungload/model/state.hpp"
 
 namespace slungload::trim::detail {
 

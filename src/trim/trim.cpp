@@ -10,8 +10,8 @@
 
 #include "equations.hpp"
 #include "ipopt_solver.hpp"
-#include "slungload/kinematics.hpp"
-#include "slungload/model.hpp"
+#include "slungload/model/kinematics.hpp"
+#include "slungload/model/model.hpp"
 
 namespace slungload::trim {
 

@@ -68,7 +68,7 @@ int main() {
   platform_print_u64("scalar_bytes", sizeof(Scalar));
   int rc = 0;
   unsigned long long max_replan = 0, total_replan = 0;
-  long replans = 0;
+  std::int64_t replans = 0;
   for (int p = 0; p < 2; ++p) {
     const auto path = static_cast<slungload::firmware::Path>(p);
     const char* name = slungload::firmware::to_string(path);
@@ -93,6 +93,15 @@ int main() {
     replans += r.replans;
     if (r.diverged) rc = 1;
   }
+  // the fallback LQR (the host's double design stored as float constants) holding the hover
+  unsigned long long lqr_call_max = 0;
+  const slungload::firmware::FlightResult fb = g_program.fly_fallback(instructions, lqr_call_max);
+  platform_print_kv("fallback_lqr_hover_rms_error_m", fb.rms_error_m);
+  platform_print_kv("fallback_lqr_hover_max_error_m", fb.max_error_m);
+  platform_print_kv("fallback_lqr_hover_min_tension_n", fb.min_tension_n);
+  platform_print_u64("fallback_lqr_instructions_max", lqr_call_max);
+  platform_print_u64("fallback_lqr_gain_bytes", sizeof(slungload::firmware::kFallbackGain));
+  if (fb.diverged || fb.fallback_steps > 0) rc = 1;
   platform_print_u64("instructions_per_replan_max", max_replan);
   if (replans > 0)
     platform_print_u64("instructions_per_replan", total_replan / static_cast<unsigned long long>(replans));

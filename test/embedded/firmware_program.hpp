@@ -6,21 +6,29 @@
 // (RK4 at the 1 ms control period, the MPC's knots semi-implicit Euler), from the trim plus the
 // offsets of kInitialOffset (the state table compiled into the program).
 //
-// Set-up needs no Ipopt and no DARE: the symmetric hover trim is closed form (hover.hpp), the
-// terminal weight is the stage weight Q, and there is no fallback LQR (a failed replan keeps
-// the last plan, then holds the trim: the MPC's documented fallback without an LQR).
+// Set-up needs no Ipopt and no DARE on the target: the symmetric hover trim is closed form
+// (hover.hpp), the terminal weight is the stage weight Q, and the fallback LQR (a failed replan
+// keeps the last plan, then flies it) has the gain of the host's double design at the 1 ms
+// control period, stored as constants (fallback_gain.hpp; the DARE needs double, dare.hpp):
+// test_embedded's FallbackGain test designs it again on the host and fails when the stored
+// constants differ, writing the header to regenerate. fly_fallback() flies that LQR alone.
 //
 // Firmware horizon: kHorizon knots of kKnotDt (compile-time, SLUNGLOAD_FW_HORIZON and
 // SLUNGLOAD_FW_KNOT_MS override them), chosen by measurement (README, flight-stack section).
+#include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <cstdint>
+#include <limits>
 
-#include "slungload/hover.hpp"
-#include "slungload/model.hpp"
-#include "slungload/mpc.hpp"
-#include "slungload/reference.hpp"
-#include "slungload/reference_paths.hpp"
-#include "slungload/weights.hpp"
+#include "slungload/model/hover.hpp"
+#include "slungload/model/model.hpp"
+#include "slungload/control/mpc.hpp"
+#include "slungload/reference/reference.hpp"
+#include "slungload/reference/reference_paths.hpp"
+#include "slungload/control/lqr.hpp"
+#include "slungload/control/weights.hpp"
+#include "fallback_gain.hpp"  // beside this file
 
 #ifndef SLUNGLOAD_FW_HORIZON
 #define SLUNGLOAD_FW_HORIZON 25
@@ -31,6 +39,12 @@
 
 namespace slungload::firmware {
 
+// The MPC's counters on the target (long is 32 bits here): at 1 kHz a 32-bit `calls` would
+// overflow after ~24.8 days of flight.
+static_assert(std::numeric_limits<decltype(MpcStats::calls)>::digits >= 63 &&
+                  std::numeric_limits<decltype(MpcStats::fallback_steps)>::digits >= 63,
+              "MpcStats counters must be 64-bit on the target");
+
 constexpr int kHorizon = SLUNGLOAD_FW_HORIZON;
 constexpr double kKnotDt = SLUNGLOAD_FW_KNOT_MS * 1e-3;
 constexpr double kControlDt = 1e-3;
@@ -39,6 +53,7 @@ constexpr double kDuration = 5.0;     ///< [s] of each reference
 constexpr int kSteps = 5000;          ///< kDuration / kControlDt
 constexpr int kRowEvery = 10;         ///< a trajectory row every 10 control steps
 constexpr double kDivergedError = 1.0;  ///< [m]: a larger payload error ends the flight
+constexpr double kFallbackDuration = 2.0;  ///< [s] of the fallback LQR's hover (fly_fallback)
 
 /// The initial state is the trim plus these offsets (eq. (9) order: positions and rates
 /// interleaved): payload 5 cm off in x, -3 cm in y, 2 cm in z; rope 1 azimuth +0.03 rad;
@@ -57,10 +72,10 @@ struct FlightResult {
   double rms_error_m = 0.0;     ///< payload position error over the flight
   double max_error_m = 0.0;
   double min_tension_n = 0.0;   ///< smallest rope tension seen (> 0: taut)
-  long steps = 0;               ///< control steps flown
-  long replans = 0;
-  long failed_replans = 0;
-  long fallback_steps = 0;
+  std::int64_t steps = 0;               ///< control steps flown
+  std::int64_t replans = 0;
+  std::int64_t failed_replans = 0;
+  std::int64_t fallback_steps = 0;
   unsigned long long replan_instructions_max = 0;  ///< of the counter given to fly()
   unsigned long long replan_instructions_total = 0;
   bool diverged = false;        ///< non-finite state or error > kDivergedError
@@ -75,6 +90,7 @@ class Program {
   using Controller = Mpc<Model, Clock, StaticStorage<kHorizon, false>>;
   using StateVec = typename Controller::StateVec;
   using InputVec = typename Controller::InputVec;
+  using Fallback = Lqr<kNx, kNu, S>;
 
   Program()
       : trim_(symmetric_hover_trim(params_)),
@@ -83,9 +99,16 @@ class Program {
     const TrackingWeights w;
     const MatXX<S> Q = state_weight_matrix(w).template cast<S>();
     const Eigen::Matrix<S, kNu, kNu> R = input_weight_matrix(w).template cast<S>();
-    ok_ = mpc_.valid() && mpc_.set_weights(Q, R, Q) &&
-          mpc_.set_input_bounds(InputVec::Constant(static_cast<S>(params_.rotor_speed_min)),
-                                InputVec::Constant(static_cast<S>(params_.rotor_speed_max)));
+    const InputVec lo = InputVec::Constant(static_cast<S>(params_.rotor_speed_min));
+    const InputVec hi = InputVec::Constant(static_cast<S>(params_.rotor_speed_max));
+    ok_ = mpc_.valid() && mpc_.set_weights(Q, R, Q) && mpc_.set_input_bounds(lo, hi);
+    Eigen::Matrix<S, kNu, kNx> K;
+    for (int i = 0; i < kNu; ++i)
+      for (int j = 0; j < kNx; ++j) K(i, j) = static_cast<S>(kFallbackGain[i][j]);
+    ok_ = ok_ && fallback_.set_design(K, trim_.x.template cast<S>(), trim_.u.template cast<S>()) &&
+          fallback_.set_input_bounds(lo, hi) &&
+          fallback_.set_measurement_check(slung_load_measurement_check<S>());
+    mpc_.set_fallback(&fallback_);
   }
 
   Program(const Program&) = delete;  // the MPC points at this object's references
@@ -93,6 +116,48 @@ class Program {
 
   bool ok() const { return ok_; }
   const Controller& controller() const { return mpc_; }
+  const Fallback& fallback() const { return fallback_; }
+
+  /// The fallback LQR alone holding the hover for kFallbackDuration from the trim plus
+  /// kInitialOffset, on the same plant: its rms and max payload error, and the most
+  /// counter() ticks one control call took.
+  template <class Counter>
+  FlightResult fly_fallback(Counter counter, unsigned long long& call_max) {
+    FlightResult r;
+    call_max = 0;
+    StateVec x = trim_.x.template cast<S>();
+    for (int i = 0; i < kNx; ++i) x(i) += static_cast<S>(kInitialOffset[i]);
+    const StateVec xref = trim_.x.template cast<S>();
+    StateVec x_next;
+    InputVec u;
+    double sq = 0.0;
+    r.min_tension_n = 1e300;
+    constexpr int kFallbackSteps = static_cast<int>(kFallbackDuration / kControlDt + 0.5);
+    for (int k = 0; k < kFallbackSteps; ++k) {
+      const unsigned long long c0 = counter();
+      const ControlStatus s = fallback_.control(static_cast<double>(k) * kControlDt, x, xref, u);
+      const unsigned long long c1 = counter();
+      if (c1 - c0 > call_max) call_max = c1 - c0;
+      if (!nominal(s)) ++r.fallback_steps;
+      r.min_tension_n = std::min(r.min_tension_n, min_tension(x, u));
+      plant_.step(x, u, x_next);
+      x = x_next;
+      r.steps = k + 1;
+      double e2 = 0.0;
+      for (int i = 0; i < 3; ++i) {
+        const double d = static_cast<double>(x(x_pos(qi::kXP + i)) - xref(x_pos(qi::kXP + i)));
+        e2 += d * d;
+      }
+      sq += e2;
+      r.max_error_m = std::max(r.max_error_m, std::sqrt(e2));
+      if (!x.allFinite() || !(std::sqrt(e2) <= kDivergedError)) {
+        r.diverged = true;
+        break;
+      }
+    }
+    r.rms_error_m = std::sqrt(sq / static_cast<double>(r.steps));
+    return r;
+  }
 
   /// Flies `path` for kDuration. counter(): a monotone count (instructions on the target, 0 on
   /// the host) read around every control call that replans. sink(step, row, 7) receives
@@ -115,7 +180,7 @@ class Program {
       const double t = static_cast<double>(k) * kControlDt;
       reference_state(ref, trim_.x, t, xref_d);
       xref = xref_d.template cast<S>();
-      const long before = mpc_.stats().replans;
+      const std::int64_t before = mpc_.stats().replans;
       const unsigned long long c0 = counter();
       mpc_.control(t, x, xref, u);
       const unsigned long long c1 = counter();
@@ -178,6 +243,7 @@ class Program {
   HoverTrim trim_;
   Model plant_;
   Controller mpc_;
+  Fallback fallback_;
   SpiralReference spiral_{SpiralSpec{}};
   FigureEightReference figure8_{FigureEightSpec{}, Vector3(0.0, 0.0, 1.0)};
   bool ok_ = false;

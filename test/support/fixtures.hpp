@@ -12,12 +12,12 @@
 
 #include <Eigen/Eigenvalues>
 
-#include "slungload/constants.hpp"
-#include "slungload/hover.hpp"
-#include "slungload/reference.hpp"
-#include "slungload/state.hpp"
-#include "slungload/tracking.hpp"
-#include "slungload/weights.hpp"
+#include "slungload/model/constants.hpp"
+#include "slungload/model/hover.hpp"
+#include "slungload/reference/reference.hpp"
+#include "slungload/model/state.hpp"
+#include "slungload/control/tracking.hpp"
+#include "slungload/control/weights.hpp"
 
 namespace slungload {
 namespace fixtures {

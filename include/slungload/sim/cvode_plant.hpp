@@ -76,10 +76,10 @@
 
 #include <Eigen/Core>
 
-#include "slungload/disturbance.hpp"
-#include "slungload/model.hpp"
-#include "slungload/params.hpp"
-#include "slungload/state.hpp"
+#include "slungload/closed_loop/disturbance.hpp"
+#include "slungload/model/model.hpp"
+#include "slungload/model/params.hpp"
+#include "slungload/model/state.hpp"
 
 namespace slungload::sim {
 

@@ -20,9 +20,9 @@
 
 #include <Eigen/Core>
 
-#include "slungload/constants.hpp"
-#include "slungload/params.hpp"
-#include "slungload/state.hpp"
+#include "slungload/model/constants.hpp"
+#include "slungload/model/params.hpp"
+#include "slungload/model/state.hpp"
 
 namespace slungload::trim {
 
