@@ -14,14 +14,17 @@
 # LDFLAGS reach the consumer_package test, which configures a downstream project against the
 # installed (sanitized) libraries and so must link the sanitizer runtimes as well.
 #
+# Reduced (SLUNGLOAD_SANITIZER_SUBSET, test/CMakeLists.txt says which and why): the pure
+# fixed-size numeric suites (test_model_oracles, test_model_jacobian, test_dare,
+# test_linearization, test_embedded, test_reference_shape) and the header checks are not built
+# here: they allocate nothing, read no file and start no thread, and the model, DARE and solver
+# code they check runs under the sanitizers in the closed-loop suites. The gcc build runs them.
 # Scaled: campaign_soak_short flies 30 s here instead of 60 (SLUNGLOAD_SOAK_SHORT_SECONDS:
-# three 10-s windows, every check; the 60 s flight took over 15 min under the sanitizers).
-# Excluded from the run, and only these (ctest -E below):
-#   embedded_firmware, embedded_target_vs_host: the first cross-compiles the Cortex-M7
-#   program with arm-none-eabi-gcc and runs it under QEMU (scripts/embedded.sh), the second
-#   compares that target output with the host; neither runs host code built here, so the
-#   sanitizers would check nothing, and they cost ~7 min. They run in scripts/test.sh.
-#   (test_embedded's host tests do run here.)
+# three 10-s windows, every check; the 60 s flight took over 15 min under the sanitizers), and
+# Mpc.NoAllocationOver100000ControlSteps 20,000 steps (205 s for 100,000).
+# The Cortex-M7 tests (embedded_firmware, embedded_target_vs_host: arm-none-eabi-gcc and QEMU,
+# no host code of this build involved) are not registered here (test_embedded is in the
+# subset left out); the -E below keeps them out should they ever be. They run in test.sh.
 #
 # Leak reports inside the prebuilt system libraries (Ipopt/MUMPS, SUNDIALS) would be
 # suppressed with entries in scripts/lsan.supp, one comment per entry; none of our code is
@@ -52,7 +55,7 @@ cmake -S "$here" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release \
   -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" \
   -DSLUNGLOAD_WITH_SUNDIALS=ON -DSLUNGLOAD_WITH_IPOPT=ON -DSLUNGLOAD_BUILD_APPS=ON \
   -DSLUNGLOAD_BUILD_TESTS=ON -DSLUNGLOAD_BUILD_BENCH=OFF -DSLUNGLOAD_FUZZ=ON \
-  -DSLUNGLOAD_SOAK_SHORT_SECONDS=30 > /dev/null
+  -DSLUNGLOAD_SOAK_SHORT_SECONDS=30 -DSLUNGLOAD_SANITIZER_SUBSET=ON > /dev/null
 cmake --build "$build" -j "$jobs" ${targets[@]+"${targets[@]}"}
 t1=$(date +%s)
 echo "sanitize: build $((t1 - t0)) s" >&2

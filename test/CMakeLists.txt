@@ -7,6 +7,7 @@ include(GoogleTest)
 add_library(slungload_heap_guard STATIC support/heap_guard.cpp)
 target_include_directories(slungload_heap_guard PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(slungload_heap_guard PRIVATE slungload_warnings)
+target_compile_features(slungload_heap_guard PUBLIC cxx_std_17)
 
 # slungload_add_gtest(name SOURCES a.cpp ... [LIBS lib ...] [HEAP_GUARD] [DISCOVER_FILTER f])
 # Every suite links the build's instances (src/instances) when they are built; HEAP_GUARD links

@@ -127,7 +127,7 @@ struct FakeClock {
   using rep = duration::rep;
   using period = duration::period;
   using time_point = std::chrono::time_point<FakeClock>;
-  static constexpr bool is_steady = true;
+  [[maybe_unused]] static constexpr bool is_steady = true;  // the Clock requirements
   static long ticks;
   static time_point now() noexcept { return time_point(duration(1000 * ticks++)); }
 };
@@ -355,7 +355,6 @@ TEST(PlanController, FliesAConvergedPlanAndRefusesAFailedOne) {
   constexpr int N = 300;
   auto s = spiral_plan_solver(f, N);
   ASSERT_TRUE(s);
-  const TrackingWeights w;
   PlanController<Solver> pc(f.tr.u);
   VectorU u;
   EXPECT_EQ(pc.control(0.0, f.tr.x, f.tr.x, u), ControlStatus::kFailed);  // not armed
@@ -472,6 +471,29 @@ TEST(ClampToBounds, ANonFiniteEntryBecomesTheBoundNearestZero) {
   for (int i = 4; i < kNu; ++i) EXPECT_EQ(u(i), 500.0);
   VectorU v = VectorU::Constant(500.0);
   EXPECT_FALSE(clamp_to_bounds(v, lo, hi));
+}
+
+
+TEST(WrapAngle, InRangeInConstantTimeForEveryInput) {
+  // (-pi, pi], and a huge finite input costs what a small one does (a loop of 2 pi steps
+  // would never end at 1e300, where 2 pi is below the spacing of doubles).
+  for (double d : {0.0, 1e-20, kPi, -kPi, 3.0 * kPi, -3.0 * kPi, 7.5, -7.5, 1e6, 1e300, -1e300,
+                   std::numeric_limits<double>::max(), -std::numeric_limits<double>::max()}) {
+    const double w = wrap_angle(d);
+    EXPECT_GT(w, -kPi) << d;
+    EXPECT_LE(w, kPi) << d;
+    if (std::abs(d) < 1e6) {  // the same angle: d - w is a whole number of turns
+      const double turns = (d - w) / (2.0 * kPi);
+      EXPECT_NEAR(turns, std::round(turns), 1e-9) << d;
+    }
+  }
+  EXPECT_EQ(wrap_angle(-kPi), kPi);
+  EXPECT_TRUE(std::isnan(wrap_angle(std::nan(""))));
+  EXPECT_EQ(wrap_angle(std::numeric_limits<double>::infinity()),
+            std::numeric_limits<double>::infinity());
+  const float f = wrap_angle(1e30f);
+  EXPECT_GT(f, -static_cast<float>(kPi));
+  EXPECT_LE(f, static_cast<float>(kPi));
 }
 
 }  // namespace

@@ -226,14 +226,18 @@ struct MeasurementCheck {
     for (int j = 0; j < num_periodic; ++j) e(periodic[j]) = wrap_angle(e(periodic[j]));
   }
   /// out = x with every periodic entry moved by 2 pi n onto the branch of `nominal`
-  /// (|out_j - nominal_j| <= pi): the same physical state, in the chart the law uses.
+  /// (|out_j - nominal_j| <= pi): the same physical state, in the chart the law uses. An entry
+  /// already on that branch is left exactly as it is.
   template <typename DX, typename DN>
   void unwrap_onto(const Eigen::MatrixBase<DX>& x, const Eigen::MatrixBase<DN>& nominal,
                    StateVec& out) const noexcept {
     out = x;
+    const S pi = static_cast<S>(kPi);
     for (int j = 0; j < num_periodic; ++j) {
       const int i = periodic[j];
-      out(i) = nominal(i) + wrap_angle(static_cast<S>(x(i) - nominal(i)));
+      const S d = static_cast<S>(x(i) - nominal(i));
+      // on the branch already: x itself, bit for bit (nominal + d would round)
+      if (!(d > -pi && d <= pi)) out(i) = nominal(i) + wrap_angle(d);
     }
   }
 };

@@ -485,11 +485,15 @@ class Mpc {
     out = px_[k] + frac * (px_[k + 1] - px_[k]);
   }
 
-  ControlStatus plan_law(double t, const StateVec& x, InputVec& u) noexcept {
-    const std::size_t k = static_cast<std::size_t>(knot_of(t));
-    plan_state_at(t, xn_);
+  ControlStatus plan_law(double t, const StateVec& x, InputVec& u) const noexcept {
+    const int i = knot_of(t);
+    const std::size_t k = static_cast<std::size_t>(i);
+    double frac_d = (t - t_plan_) / h_ - static_cast<double>(i);
+    frac_d = frac_d < 0.0 ? 0.0 : (frac_d > 1.0 ? 1.0 : frac_d);
+    const Scalar frac = static_cast<Scalar>(frac_d);
     u = pu_[k];
-    u.noalias() += pK_[k] * (x - xn_);
+    // x - x*(t), x*(t) as in plan_state_at (this order of the sums: the stop-16 rounding)
+    u.noalias() += pK_[k] * (x - px_[k] - frac * (px_[k + 1] - px_[k]));
     if (!u.allFinite()) {
       u = pu_[k];
       clamp_to_bounds(u, solver_.input_lower_bound(), solver_.input_upper_bound());

@@ -27,7 +27,7 @@ struct QuadParams {
 
 struct Params {
   double payload_mass = 0.2;                 ///< m_P [kg]
-  std::array<QuadParams, kNumQuads> quad{};  ///< per-quadrotor parameters
+  QuadParams quad[kNumQuads]{};  ///< per-quadrotor parameters (a C array: indexed by int k)
   double gravity = 9.81;                     ///< g [m/s^2], gravity is -g E3 (E3 up)
   double k_thrust = 2.98e-6;                 ///< kF [N/(rad/s)^2]
   double k_moment = 6.7e-7;                  ///< kM [N/(rad/s)^2]
@@ -73,7 +73,8 @@ inline ParamCheck validate(const Params& p) {
   detail::check_positive(r, p.payload_mass, "payload_mass");
   for (int k = 0; k < kNumQuads; ++k) {
     detail::check_positive(r, p.quad[k].mass, kMass[k]);
-    for (int i = 0; i < 3; ++i) detail::check_positive(r, p.quad[k].inertia[i], kInertia[k][i]);
+    for (std::size_t i = 0; i < 3; ++i)
+      detail::check_positive(r, p.quad[k].inertia[i], kInertia[k][i]);
     detail::check_positive(r, p.quad[k].arm_length, kArm[k]);
     detail::check_positive(r, p.quad[k].rope_length, kRope[k]);
   }
