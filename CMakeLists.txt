@@ -57,6 +57,10 @@ option(SLUNGLOAD_PACKAGE_TESTS_ONLY "Build only the smoke, params and consumer t
 # SLUNGLOAD_SANITIZER_SUBSET (scripts/sanitize.sh): leave out of the build the pure fixed-size
 # numeric suites and the header checks (test/CMakeLists.txt says which and why).
 option(SLUNGLOAD_SANITIZER_SUBSET "Leave the pure fixed-size numeric suites out (sanitizer build)" OFF)
+# The firmware's cross build first (cmake/firmware_build.cmake says why).
+if(SLUNGLOAD_BUILD_TESTS AND NOT SLUNGLOAD_PACKAGE_TESTS_ONLY AND NOT SLUNGLOAD_SANITIZER_SUBSET)
+  include(cmake/firmware_build.cmake)
+endif()
 if((SLUNGLOAD_BUILD_TESTS AND NOT SLUNGLOAD_PACKAGE_TESTS_ONLY) OR SLUNGLOAD_BUILD_APPS OR
    SLUNGLOAD_BUILD_BENCH)
   add_subdirectory(src/instances)

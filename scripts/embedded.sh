@@ -6,7 +6,17 @@
 # and exception symbols, and writes build/embedded/embedded_report.json.
 # Exits non-zero when a forbidden symbol is referenced, a run fails or diverges.
 # Usage: bash scripts/embedded.sh      (EMB_JOBS=N build jobs, default: all cores)
+#        bash scripts/embedded.sh --build-only    configure and build the firmware, run nothing
+#        (the host build's target embedded_firmware_build does this, so that the cross build
+#        runs beside the host's compilation and the ctest only runs QEMU)
 set -euo pipefail
+build_only=0
+if [ "${1:-}" = "--build-only" ]; then
+  build_only=1
+elif [ $# -gt 0 ]; then
+  echo "embedded.sh: unknown option '$1' (only --build-only)" >&2
+  exit 2
+fi
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 bash "$here/scripts/setup.sh"
 EMB_JOBS="${EMB_JOBS:-$(nproc)}"
@@ -15,6 +25,7 @@ source "$here/scripts/embedded_lib.sh"
 emb_require_tools
 emb_configure
 emb_build
+[ "$build_only" -eq 1 ] && exit 0
 report="$EMB_BUILD_DIR/embedded_report.json"
 rm -f "$report"
 status=0

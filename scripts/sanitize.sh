@@ -19,8 +19,10 @@
 # test_linearization, test_embedded, test_reference_shape) and the header checks are not built
 # here: they allocate nothing, read no file and start no thread, and the model, DARE and solver
 # code they check runs under the sanitizers in the closed-loop suites. The gcc build runs them.
-# Scaled: campaign_soak_short flies 30 s here instead of 60 (SLUNGLOAD_SOAK_SHORT_SECONDS:
-# three 10-s windows, every check; the 60 s flight took over 15 min under the sanitizers), and
+# Scaled: campaign_soak_short flies 16 s here instead of 60 (SLUNGLOAD_SOAK_SHORT_ARGS: 1 s
+# hover, the ramp, two 5-s figure-eight windows, every check; 30 s took about 5 min under the
+# sanitizers), campaign_cli 0.5-s flights instead of 1.5 s (SLUNGLOAD_CAMPAIGN_TEST_SECONDS:
+# the same shard, merge, replay and bad-input checks; 1.5 s took about 5 min), and
 # Mpc.NoAllocationOver100000ControlSteps 20,000 steps (205 s for 100,000).
 # The Cortex-M7 tests (embedded_firmware, embedded_target_vs_host: arm-none-eabi-gcc and QEMU,
 # no host code of this build involved) are not registered here (test_embedded is in the
@@ -55,7 +57,8 @@ cmake -S "$here" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release \
   -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" \
   -DSLUNGLOAD_WITH_SUNDIALS=ON -DSLUNGLOAD_WITH_IPOPT=ON -DSLUNGLOAD_BUILD_APPS=ON \
   -DSLUNGLOAD_BUILD_TESTS=ON -DSLUNGLOAD_BUILD_BENCH=OFF -DSLUNGLOAD_FUZZ=ON \
-  -DSLUNGLOAD_SOAK_SHORT_SECONDS=30 -DSLUNGLOAD_SANITIZER_SUBSET=ON > /dev/null
+  "-DSLUNGLOAD_SOAK_SHORT_ARGS=--duration;16;--hover;1;--window;5" \
+  -DSLUNGLOAD_CAMPAIGN_TEST_SECONDS=0.5 -DSLUNGLOAD_SANITIZER_SUBSET=ON > /dev/null
 cmake --build "$build" -j "$jobs" ${targets[@]+"${targets[@]}"}
 t1=$(date +%s)
 echo "sanitize: build $((t1 - t0)) s" >&2

@@ -13,9 +13,18 @@ target_compile_features(slungload_heap_guard PUBLIC cxx_std_17)
 # Every suite links the build's instances (src/instances) when they are built; HEAP_GUARD links
 # the heap detector; DISCOVER_FILTER is a gtest filter for the tests ctest registers (the
 # others are run by a ctest of their own, e.g. the firmware comparison).
+# SLUNGLOAD_TEST_OPT: the optimisation of the suites' own units (their oracles, fixtures and the
+# small-model instances they make); the code they test from src/instances, the adapters and
+# the apps keeps the build type's (-O3 in Release). -O1 compiles them in about 80 % of -O3's
+# time (docs/build.md) and gives the same numbers (no fast-math, no FMA contraction at the
+# baseline x86-64 target). Empty: the build type's level.
+set(SLUNGLOAD_TEST_OPT "-O1" CACHE STRING "Optimisation flag of the test suites' own units")
 function(slungload_add_gtest name)
   cmake_parse_arguments(T "HEAP_GUARD" "DISCOVER_FILTER" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
+  if(SLUNGLOAD_TEST_OPT)
+    target_compile_options(${name} PRIVATE ${SLUNGLOAD_TEST_OPT})
+  endif()
   target_link_libraries(${name} PRIVATE slungload::core slungload_warnings GTest::gtest_main ${T_LIBS})
   if(TARGET slungload_instances)
     target_link_libraries(${name} PRIVATE slungload_instances)

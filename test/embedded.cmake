@@ -14,11 +14,9 @@ endif()
 # build under QEMU, checks the link map for heap / exception symbols and writes the report;
 # then test_embedded compares the target's trajectory with the host's float run of the same
 # program. The tools come from scripts/setup.sh; without them the two tests are not added.
-find_program(SLUNGLOAD_ARM_GXX arm-none-eabi-g++)
-find_program(SLUNGLOAD_QEMU_ARM qemu-system-arm)
-if(SLUNGLOAD_ARM_GXX AND SLUNGLOAD_QEMU_ARM AND TARGET test_embedded)
-  # the firmware of this build tree (not a build/embedded another build may have left)
-  set(_fw_dir ${CMAKE_BINARY_DIR}/embedded)
+if(TARGET embedded_firmware_build AND TARGET test_embedded)
+  # the firmware of this build tree, built by embedded_firmware_build (cmake/firmware_build.cmake)
+  set(_fw_dir ${SLUNGLOAD_FIRMWARE_DIR})
   add_test(NAME embedded_firmware COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/embedded.sh)
   set_tests_properties(embedded_firmware PROPERTIES FIXTURES_SETUP firmware_run TIMEOUT 1800
     COST 800 ENVIRONMENT "EMB_JOBS=1;EMB_BUILD_DIR=${_fw_dir}")

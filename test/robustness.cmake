@@ -4,9 +4,13 @@ slungload_add_gtest(test_disturbance SOURCES test_disturbance.cpp LIBS slungload
 
 find_program(SLUNGLOAD_BASH bash)
 if(TARGET campaign AND SLUNGLOAD_BASH)
+  # SLUNGLOAD_CAMPAIGN_TEST_SECONDS: each flight's length (scripts/sanitize.sh: 0.5 s, the
+  # 1.5 s flights took over 5 min under ASan+UBSan; every check is the same)
+  set(SLUNGLOAD_CAMPAIGN_TEST_SECONDS 1.5 CACHE STRING "Flight time of the campaign_cli runs [s]")
   add_test(NAME campaign_cli
     COMMAND ${SLUNGLOAD_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/test_campaign.sh
-            $<TARGET_FILE:campaign> ${CMAKE_CURRENT_BINARY_DIR}/campaign_cli)
+            $<TARGET_FILE:campaign> ${CMAKE_CURRENT_BINARY_DIR}/campaign_cli
+            ${SLUNGLOAD_CAMPAIGN_TEST_SECONDS})
   # COST: started first by a parallel ctest (the longest tests; under the sanitizers minutes)
   set_tests_properties(campaign_cli PROPERTIES TIMEOUT 1500 COST 1000 LABELS apps)
 endif()
@@ -14,12 +18,14 @@ endif()
 # The soak check, short: 60 s of MPC flight (5 s hover, then the figure-eight) in a 2 m/s
 # wind with gusts, 10-s windows; campaign soak exits 1 when a check fails (an allocation in
 # a control call, memory growth, drift, an incomplete flight). The hour: README.
-# SLUNGLOAD_SOAK_SHORT_SECONDS: scripts/sanitize.sh flies 30 s (three windows, every check;
-# the 60 s flight took over 15 min under ASan+UBSan at -O1 on the loaded 2-core machine).
-set(SLUNGLOAD_SOAK_SHORT_SECONDS 60 CACHE STRING "Flight time of the campaign_soak_short test [s]")
+# SLUNGLOAD_SOAK_SHORT_ARGS: scripts/sanitize.sh flies 16 s (1 s hover, 5-s windows: the
+# ramp and two figure-eight windows, so every check runs: allocations, memory, drift; the 60 s
+# flight took over 15 min under ASan+UBSan at -O1 on the loaded 2-core machine, 30 s about 5).
+set(SLUNGLOAD_SOAK_SHORT_ARGS "--duration;60;--hover;5;--window;10" CACHE STRING
+    "Flight of the campaign_soak_short test (campaign soak options, a CMake list)")
 if(TARGET campaign)
   add_test(NAME campaign_soak_short
-    COMMAND campaign soak --duration ${SLUNGLOAD_SOAK_SHORT_SECONDS} --hover 5 --window 10 --quiet
+    COMMAND campaign soak ${SLUNGLOAD_SOAK_SHORT_ARGS} --quiet
             --out ${CMAKE_CURRENT_BINARY_DIR}/campaign_soak_short)
   set_tests_properties(campaign_soak_short PROPERTIES TIMEOUT 1500 COST 1000 LABELS apps)
 endif()

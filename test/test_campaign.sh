@@ -2,14 +2,17 @@
 # campaign end to end (ctest campaign_cli): determinism across --jobs, shards merged == one
 # process byte for byte, replay by run seed, the summary recomputed from the rows, and bad
 # input (exit 2 naming the option, nothing written).
-# Usage: test_campaign.sh CAMPAIGN_BINARY WORK_DIR
+# Usage: test_campaign.sh CAMPAIGN_BINARY WORK_DIR [FLIGHT_SECONDS]
+# FLIGHT_SECONDS (default 1.5) is each flight's length; the sanitizer build flies 0.5 s
+# (SLUNGLOAD_CAMPAIGN_TEST_SECONDS, test/robustness.cmake): every check is the same.
 set -euo pipefail
 bin="$1"
 work="$2"
+dur="${3:-1.5}"
 rm -rf "$work"
 mkdir -p "$work"
 cd "$work"
-common=(--reference figure8 --duration 1.5 --runs 5 --seed 7 --quiet)
+common=(--reference figure8 --duration "$dur" --runs 5 --seed 7 --quiet)
 fail() { echo "FAIL: $*" >&2; exit 1; }
 
 # 1. determinism: one thread and two threads write identical folders
@@ -34,7 +37,7 @@ if "$bin" merge s1 s2 --out bad1 2>err.txt; then fail "merge of 2 of 3 shards su
 grep -q "shards missing: 3" err.txt || fail "merge: no 'shards missing' message: $(cat err.txt)"
 if "$bin" merge s1 s1 s2 s3 --out bad2 2>err.txt; then fail "merge with a repeated shard succeeded"; fi
 grep -q "given twice" err.txt || fail "merge: no 'given twice' message: $(cat err.txt)"
-"$bin" --reference figure8 --duration 1.5 --runs 5 --seed 8 --quiet --jobs 1 --shard 3/3 \
+"$bin" --reference figure8 --duration "$dur" --runs 5 --seed 8 --quiet --jobs 1 --shard 3/3 \
   --controllers lqr,ilqr,mpc --out other3 >/dev/null
 if "$bin" merge s1 s2 other3 --out bad3 2>err.txt; then fail "merge across seeds succeeded"; fi
 grep -q "different campaign" err.txt || fail "merge: no 'different campaign' message: $(cat err.txt)"
@@ -77,7 +80,7 @@ EOF
 
 # 5. replay by run seed reproduces the run's record
 seed2=$(python3 -c "import json;r=[x for x in json.load(open('one/runs.json')) if x['run']==2 and x['controller']=='mpc'][0];print(r['run_seed'])")
-"$bin" replay --run-seed "$seed2" --controllers mpc --reference figure8 --duration 1.5 --quiet --out replay 2>/dev/null
+"$bin" replay --run-seed "$seed2" --controllers mpc --reference figure8 --duration "$dur" --quiet --out replay 2>/dev/null
 python3 - "$seed2" <<'EOF'
 import json, sys
 rec = [x for x in json.load(open("one/runs.json")) if x["run"] == 2 and x["controller"] == "mpc"][0]

@@ -1,9 +1,10 @@
 // DARE solver (dare.hpp) against independent oracles on small problems:
-//  * the closed-form root of the scalar DARE,
+//  * the closed-form root of the scalar DARE (embedded in a 2-state problem, below),
 //  * a plain Riccati fixed-point sweep (value iteration) written here with explicit inverses,
 //  * toy systems whose stabilisability / detectability is known by construction.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <set>
 #include <string>
@@ -68,6 +69,29 @@ double spectral_radius_closed_loop(const Eigen::Matrix<double, N, N>& A,
   return Eigen::EigenSolver<Eigen::Matrix<double, N, N>>(Acl).eigenvalues().cwiseAbs().maxCoeff();
 }
 
+// The scalar DARE embedded in a 2-state, 1-input problem (so that the suite instantiates the
+// solver for two sizes, 2x1 and 4x2, not three: each DareSolver<N, M> costs tens of seconds of
+// compile time): state 1 is the scalar problem (a, b, q, r), state 2 an uncontrolled stable
+// mode x2+ = c x2 with weight q2. The cost separates, so the stabilising solution is
+// P = diag(p(a, b, q, r), q2 / (1 - c^2)) and K = [k, 0], in closed form.
+constexpr double kMode2 = 0.5;    // c
+constexpr double kWeight2 = 1.0;  // q2
+constexpr double kP22 = kWeight2 / (1.0 - kMode2 * kMode2);
+
+struct Embedded {
+  Eigen::Matrix2d A, Q;
+  Eigen::Vector2d B;
+  Eigen::Matrix<double, 1, 1> R;
+};
+Embedded embed_scalar(double a, double b, double q, double r) {
+  Embedded e;
+  e.A << a, 0.0, 0.0, kMode2;
+  e.B << b, 0.0;
+  e.Q << q, 0.0, 0.0, kWeight2;
+  e.R << r;
+  return e;
+}
+
 TEST(DareScalar, MatchesClosedForm) {
   struct Case {
     double a, b, q, r;
@@ -76,49 +100,45 @@ TEST(DareScalar, MatchesClosedForm) {
   const Case cases[] = {{2.0, 1.0, 1.0, 1.0},   {0.5, 2.0, 3.0, 0.1},    {-1.5, 0.3, 2.0, 5.0},
                         {1.0, 1e-3, 1e3, 1e-4}, {0.999, 1e-5, 100, 1e-4}, {1.2, 1.0, 0.0, 1.0}};
   for (const Case& c : cases) {
-    Eigen::Matrix<double, 1, 1> A, B, Q, R;
-    A << c.a;
-    B << c.b;
-    Q << c.q;
-    R << c.r;
-    Result<1, 1> res;
+    const Embedded e = embed_scalar(c.a, c.b, c.q, c.r);
+    Result<2, 1> res;
     if (c.q == 0.0 && std::abs(c.a) >= 1.0) {
       // q = 0 with an unstable a: the mode is unobservable.
-      EXPECT_EQ(dare(A, B, Q, R, res), DareStatus::kNotDetectable);
+      EXPECT_EQ(dare(e.A, e.B, e.Q, e.R, res), DareStatus::kNotDetectable);
       continue;
     }
-    ASSERT_EQ(dare(A, B, Q, R, res), DareStatus::kOk)
+    ASSERT_EQ(dare(e.A, e.B, e.Q, e.R, res), DareStatus::kOk)
         << "a=" << c.a << " b=" << c.b;
     const double p = scalar_dare(c.a, c.b, c.q, c.r);
     const double k = c.b * p * c.a / (c.r + c.b * c.b * p);
     // SDA converges quadratically to round-off; 1e-11 leaves room for the conditioning of the
     // marginal case (p ~ 3e4 there, 1/(1 - |a - b k|) ~ 3e3).
     EXPECT_NEAR(res.P(0, 0), p, 1e-11 * p) << "a=" << c.a;
+    EXPECT_NEAR(res.P(1, 1), kP22, 1e-12 * kP22) << "a=" << c.a;
+    EXPECT_NEAR(res.P(0, 1), 0.0, 1e-12 * std::max(p, kP22)) << "a=" << c.a;
     EXPECT_NEAR(res.K(0, 0), k, 1e-11 * std::abs(k) + 1e-15);
+    EXPECT_NEAR(res.K(0, 1), 0.0, 1e-12 * std::abs(k) + 1e-15);
     EXPECT_LT(std::abs(c.a - c.b * res.K(0, 0)), 1.0);
     EXPECT_LE(res.residual, 1e-13);
   }
 }
 
 TEST(DareScalar, StableUnobservableAndUncontrollable) {
-  Eigen::Matrix<double, 1, 1> A, B, Q, R;
-  Result<1, 1> res;
-  // q = 0, |a| < 1: P = 0, K = 0 (nothing to penalise, nothing to stabilise).
-  A << 0.5;
-  B << 1.0;
-  Q << 0.0;
-  R << 1.0;
-  ASSERT_EQ(dare(A, B, Q, R, res), DareStatus::kOk);
+  Result<2, 1> res;
+  // q = 0, |a| < 1: P11 = 0, K = 0 (nothing to penalise, nothing to stabilise).
+  Embedded e = embed_scalar(0.5, 1.0, 0.0, 1.0);
+  ASSERT_EQ(dare(e.A, e.B, e.Q, e.R, res), DareStatus::kOk);
   EXPECT_NEAR(res.P(0, 0), 0.0, 1e-15);
-  // b = 0, |a| < 1: P = q / (1 - a^2), K = 0.
-  B << 0.0;
-  Q << 2.0;
-  ASSERT_EQ(dare(A, B, Q, R, res), DareStatus::kOk);
+  EXPECT_NEAR(res.P(1, 1), kP22, 1e-13);
+  // b = 0, |a| < 1: P11 = q / (1 - a^2), K = 0.
+  e = embed_scalar(0.5, 0.0, 2.0, 1.0);
+  ASSERT_EQ(dare(e.A, e.B, e.Q, e.R, res), DareStatus::kOk);
   EXPECT_NEAR(res.P(0, 0), 2.0 / 0.75, 1e-13);
   EXPECT_EQ(res.K(0, 0), 0.0);
+  EXPECT_EQ(res.K(0, 1), 0.0);
   // b = 0, |a| >= 1: not stabilisable.
-  A << 1.0;
-  EXPECT_EQ(dare(A, B, Q, R, res), DareStatus::kNotStabilizable);
+  e = embed_scalar(1.0, 0.0, 2.0, 1.0);
+  EXPECT_EQ(dare(e.A, e.B, e.Q, e.R, res), DareStatus::kNotStabilizable);
 }
 
 TEST(Dare2x2, MatchesFixedPointSweep) {

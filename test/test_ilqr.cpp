@@ -21,6 +21,7 @@
 #include "slungload/reference/reference.hpp"
 #include "slungload/control/weights.hpp"
 #include "support/fixtures.hpp"
+#include "support/lq_problem.hpp"
 
 namespace {
 using namespace slungload;

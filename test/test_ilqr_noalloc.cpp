@@ -58,7 +58,10 @@ TEST(HeapGuard, SeesEveryRouteToTheHeap) {
                       std::free(q); }).allocations, 2) << "realloc";
   EXPECT_GE(seen([] { void* volatile p = std::aligned_alloc(64, 128); std::free(p); }).allocations,
             1) << "aligned_alloc";
-  EXPECT_GE(seen([] { std::vector<double> v(100); v.push_back(1.0); }).allocations, 1)
+  // (the buffer's address escapes into a volatile: clang elides a vector's new/delete pair
+  // that nothing observes, as C++14 allows, and the control would see nothing)
+  EXPECT_GE(seen([] { std::vector<double> v(100); v.push_back(1.0);
+                      double* volatile escape = v.data(); (void)escape; }).allocations, 1)
       << "std::vector";
   EXPECT_GE(seen([] { void* volatile p = std::malloc(24); std::free(p); }).frees, 1) << "free";
   // and nothing is seen where nothing happens (a fixed-size matrix lives on the stack)

@@ -25,6 +25,7 @@
 #include "slungload/solvers/ilqr.hpp"
 #include "slungload/solvers/riccati.hpp"
 #include "support/fixtures.hpp"
+#include "support/lq_problem.hpp"
 
 namespace {
 using namespace slungload;

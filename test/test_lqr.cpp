@@ -279,11 +279,14 @@ TEST_F(HoverLqr, DesignAndControlDoNotAllocate) {
               sizeof(SlungLoadDareSolver), sizeof(SlungLoadLqr));
   EXPECT_EQ(guard.calls().total(), 0) << "heap calls (" << test_support::heap_guard_route()
                                        << ")";
-  // Control experiment: the guard does see a heap allocation by Eigen.
+  // Control experiment: the guard does see a heap allocation by Eigen (the buffer's address
+  // escapes into a volatile, or clang would elide the allocation and the control would fail).
   test_support::HeapGuard control;
   {
     Eigen::MatrixXd heap(4, 4);
     heap.setZero();
+    double* volatile escape = heap.data();
+    (void)escape;
   }
   control.stop();
   EXPECT_GT(control.calls().allocations, 0);

@@ -625,95 +625,9 @@ class Ilqr {
                     M.diagonal().cwiseAbs().maxCoeff());
   }
 
-  /// Backward pass at the current (x_, u_) with regularisation mu; fills K_, k_.
-  BackwardResult backward_pass(double mu, bool unconstrained_pass) {
-    BackwardResult r;
-    const std::size_t N = idx(horizon_);
-    e_ = x_[N] - xref_[N];
-    P_ = Qf_;
-    if (diagonal_weights_)
-      p_ = qf_diag_.cwiseProduct(e_);
-    else
-      p_.noalias() = Qf_ * e_;
-    p0_ = p_;
-    const bool use_box = bounded_ && !unconstrained_pass;
-    const bool state_reg = options_.regularization == IlqrRegularization::kState;
-    // structured products (discrete.hpp lq_products) when the model offers them; the state
-    // regularisation needs A and B themselves and takes the dense path
-    const bool structured = kHasLqProducts && model_compact_cacheable() && !state_reg;
-    for (int t = horizon_ - 1; t >= 0; --t) {
-      const std::size_t i = idx(t);
-      if (structured)
-        knot_cache(i);
-      else
-        linearize_knot(i);
-      if (t < cached_from_ && cache_mode_ != CacheMode::kNone) cached_from_ = t;
-      e_ = x_[i] - xref_[i];
-      du_ = u_[i] - uref_[i];
-      if (diagonal_weights_) {
-        lx_ = q_diag_.cwiseProduct(e_);
-        lu_ = r_diag_.cwiseProduct(du_);
-      } else {
-        lx_.noalias() = Q_.lazyProduct(e_);
-        lu_.noalias() = R_.lazyProduct(du_);
-      }
-      // regularisation of P+ (state) needs P+ before the Q-function consumes it
-      const Scalar mu_s = state_reg ? static_cast<Scalar>(mu) * regularization_scale(P_) : Scalar(0);
-      if (structured)
-        structured_q_function(i);
-      else
-        riccati_q_function<kN, kM, Scalar>(A_, B_, P_, p_, Q_, lux_zero_, R_, lx_, lu_, qf_, ws_);
-      // regularised Hessians Huu_, Hux_ for the gains (Tassa 2012; see ilqr_types.hpp)
-      Huu_ = qf_.Quu;
-      Hux_ = qf_.Qux;
-      if (state_reg) {
-        if (mu_s > Scalar(0)) {  // B^T (mu s I) B and B^T (mu s I) A
-          Huu_.noalias() += mu_s * (B_.transpose() * B_);
-          Hux_.noalias() += mu_s * (B_.transpose() * A_);
-        }
-      } else {
-        Huu_.diagonal().array() += static_cast<Scalar>(mu) * regularization_scale(qf_.Quu);
-      }
-      if (use_box) {
-        lo_ = u_min_ - u_[i];
-        hi_ = u_max_ - u_[i];
-        const BoxQpStatus s = box_qp<kM, Scalar>(Huu_, qf_.Qu, lo_, hi_, k_[i], box_qp_options_, qp_);
-        if (!box_qp_usable(s)) {
-          r.non_finite = (s == BoxQpStatus::kNonFinite || s == BoxQpStatus::kInvalidBounds);
-          return r;
-        }
-        k_[i] = qp_.x;
-        qp_.solve_free(Hux_, K_[i]);
-        K_[i] = -K_[i];
-        r.clamped += kM - qp_.num_free;
-      } else {
-        qreg_.Quu = Huu_;
-        qreg_.Qux = Hux_;
-        qreg_.Qu = qf_.Qu;
-        const RiccatiStatus s = riccati_gains<kN, kM, Scalar>(qreg_, Scalar(0), K_[i], k_[i], ws_);
-        if (s != RiccatiStatus::kOk) {
-          r.non_finite = (s == RiccatiStatus::kNonFinite) || !qf_.Quu.allFinite();
-          return r;
-        }
-      }
-      // expected change of the LQ model under du = K dx + alpha k (riccati.hpp)
-      if (structured)
-        structured_expected_change(i, r.dV1, r.dV2);
-      else
-        riccati_expected_change<kN, kM, Scalar>(A_, B_, lx_, lu_, qf_, K_[i], k_[i], p0_, r.dV1,
-                                                r.dV2);
-      riccati_value<kN, kM, Scalar>(qf_, K_[i], k_[i], P_, p_);
-      const Scalar ff = k_[i].template lpNorm<Eigen::Infinity>() /
-                        (Scalar(1) + u_[i].template lpNorm<Eigen::Infinity>());
-      r.feedforward_norm = std::max(r.feedforward_norm, ff);
-    }
-    if (!P_.allFinite() || !p_.allFinite() || !std::isfinite(r.dV1) || !std::isfinite(r.dV2)) {
-      r.non_finite = true;
-      return r;
-    }
-    r.ok = true;
-    return r;
-  }
+  /// Backward pass at the current (x_, u_) with regularisation mu; fills K_, k_ (out of the
+  /// class, as solve()).
+  BackwardResult backward_pass(double mu, bool unconstrained_pass);
 
   static constexpr int kStateKnots = kMaxKnots > 0 ? kMaxKnots + 1 : 0;
   // StaticStorage: the compact cache has K entries when the storage asks for a cache (else a
@@ -775,6 +689,98 @@ class Ilqr {
   IlqrProgressCallback callback_ = nullptr;
   void* callback_data_ = nullptr;
 };
+
+// backward_pass() out of the class for the same reason as solve().
+template <class Model, class Storage, class Clock>
+typename Ilqr<Model, Storage, Clock>::BackwardResult Ilqr<Model, Storage, Clock>::backward_pass(
+    double mu, bool unconstrained_pass) {
+  BackwardResult r;
+  const std::size_t N = idx(horizon_);
+  e_ = x_[N] - xref_[N];
+  P_ = Qf_;
+  if (diagonal_weights_)
+    p_ = qf_diag_.cwiseProduct(e_);
+  else
+    p_.noalias() = Qf_ * e_;
+  p0_ = p_;
+  const bool use_box = bounded_ && !unconstrained_pass;
+  const bool state_reg = options_.regularization == IlqrRegularization::kState;
+  // structured products (discrete.hpp lq_products) when the model offers them; the state
+  // regularisation needs A and B themselves and takes the dense path
+  const bool structured = kHasLqProducts && model_compact_cacheable() && !state_reg;
+  for (int t = horizon_ - 1; t >= 0; --t) {
+    const std::size_t i = idx(t);
+    if (structured)
+      knot_cache(i);
+    else
+      linearize_knot(i);
+    if (t < cached_from_ && cache_mode_ != CacheMode::kNone) cached_from_ = t;
+    e_ = x_[i] - xref_[i];
+    du_ = u_[i] - uref_[i];
+    if (diagonal_weights_) {
+      lx_ = q_diag_.cwiseProduct(e_);
+      lu_ = r_diag_.cwiseProduct(du_);
+    } else {
+      lx_.noalias() = Q_.lazyProduct(e_);
+      lu_.noalias() = R_.lazyProduct(du_);
+    }
+    // regularisation of P+ (state) needs P+ before the Q-function consumes it
+    const Scalar mu_s = state_reg ? static_cast<Scalar>(mu) * regularization_scale(P_) : Scalar(0);
+    if (structured)
+      structured_q_function(i);
+    else
+      riccati_q_function<kN, kM, Scalar>(A_, B_, P_, p_, Q_, lux_zero_, R_, lx_, lu_, qf_, ws_);
+    // regularised Hessians Huu_, Hux_ for the gains (Tassa 2012; see ilqr_types.hpp)
+    Huu_ = qf_.Quu;
+    Hux_ = qf_.Qux;
+    if (state_reg) {
+      if (mu_s > Scalar(0)) {  // B^T (mu s I) B and B^T (mu s I) A
+        Huu_.noalias() += mu_s * (B_.transpose() * B_);
+        Hux_.noalias() += mu_s * (B_.transpose() * A_);
+      }
+    } else {
+      Huu_.diagonal().array() += static_cast<Scalar>(mu) * regularization_scale(qf_.Quu);
+    }
+    if (use_box) {
+      lo_ = u_min_ - u_[i];
+      hi_ = u_max_ - u_[i];
+      const BoxQpStatus s = box_qp<kM, Scalar>(Huu_, qf_.Qu, lo_, hi_, k_[i], box_qp_options_, qp_);
+      if (!box_qp_usable(s)) {
+        r.non_finite = (s == BoxQpStatus::kNonFinite || s == BoxQpStatus::kInvalidBounds);
+        return r;
+      }
+      k_[i] = qp_.x;
+      qp_.solve_free(Hux_, K_[i]);
+      K_[i] = -K_[i];
+      r.clamped += kM - qp_.num_free;
+    } else {
+      qreg_.Quu = Huu_;
+      qreg_.Qux = Hux_;
+      qreg_.Qu = qf_.Qu;
+      const RiccatiStatus s = riccati_gains<kN, kM, Scalar>(qreg_, Scalar(0), K_[i], k_[i], ws_);
+      if (s != RiccatiStatus::kOk) {
+        r.non_finite = (s == RiccatiStatus::kNonFinite) || !qf_.Quu.allFinite();
+        return r;
+      }
+    }
+    // expected change of the LQ model under du = K dx + alpha k (riccati.hpp)
+    if (structured)
+      structured_expected_change(i, r.dV1, r.dV2);
+    else
+      riccati_expected_change<kN, kM, Scalar>(A_, B_, lx_, lu_, qf_, K_[i], k_[i], p0_, r.dV1,
+                                              r.dV2);
+    riccati_value<kN, kM, Scalar>(qf_, K_[i], k_[i], P_, p_);
+    const Scalar ff = k_[i].template lpNorm<Eigen::Infinity>() /
+                      (Scalar(1) + u_[i].template lpNorm<Eigen::Infinity>());
+    r.feedforward_norm = std::max(r.feedforward_norm, ff);
+  }
+  if (!P_.allFinite() || !p_.allFinite() || !std::isfinite(r.dV1) || !std::isfinite(r.dV2)) {
+    r.non_finite = true;
+    return r;
+  }
+  r.ok = true;
+  return r;
+}
 
 // solve() out of the class: not inline, so that with SLUNGLOAD_EXTERN_TEMPLATES
 // (the end of this file; src/instances) a translation unit does not instantiate it for the
