@@ -18,7 +18,7 @@
 # fixed-size numeric suites (test_model_oracles, test_model_jacobian, test_dare,
 # test_linearization, test_embedded, test_reference_shape) and the header checks are not built
 # here: they allocate nothing, read no file and start no thread, and the model, DARE and solver
-# code they check runs under the sanitizers in the closed-loop suites. The gcc build runs them.
+# code they check runs under the sanitizers in the closed-loop suites. scripts/test.sh runs them.
 # Scaled: campaign_soak_short flies 16 s here instead of 60 (SLUNGLOAD_SOAK_SHORT_ARGS: 1 s
 # hover, the ramp, two 5-s figure-eight windows, every check; 30 s took about 5 min under the
 # sanitizers), campaign_cli 0.5-s flights instead of 1.5 s (SLUNGLOAD_CAMPAIGN_TEST_SECONDS:

@@ -57,11 +57,15 @@ endif()
 # checks (compile-only). They allocate nothing, read no file and start no thread; the model,
 # Jacobian, DARE and solver code they check runs under the sanitizers in the closed-loop
 # suites (test_lqr, test_mpc, test_faults, test_closed_loop, test_ilqr*, the campaign and
-# spiral_sim tests), only their oracle harnesses do not. The gcc build runs every one of them.
-include(${CMAKE_CURRENT_SOURCE_DIR}/core.cmake)
-include(${CMAKE_CURRENT_SOURCE_DIR}/model.cmake)
-include(${CMAKE_CURRENT_SOURCE_DIR}/lqr.cmake)
+# spiral_sim tests), only their oracle harnesses do not. scripts/test.sh runs every one of them.
+# The fragments with the heaviest units first: ninja 1.11 starts ready edges in the order
+# build.ninja declares them, and a heavy unit declared last (test_embedded, 70 s) ran alone on
+# one core at the end of the build.
+include(${CMAKE_CURRENT_SOURCE_DIR}/embedded.cmake)
 include(${CMAKE_CURRENT_SOURCE_DIR}/ilqr.cmake)
+include(${CMAKE_CURRENT_SOURCE_DIR}/lqr.cmake)
+include(${CMAKE_CURRENT_SOURCE_DIR}/model.cmake)
+include(${CMAKE_CURRENT_SOURCE_DIR}/core.cmake)
 include(${CMAKE_CURRENT_SOURCE_DIR}/reference.cmake)
 include(${CMAKE_CURRENT_SOURCE_DIR}/closed_loop.cmake)
 if(SLUNGLOAD_WITH_SUNDIALS)
@@ -78,4 +82,3 @@ if(SLUNGLOAD_BUILD_APPS)
   include(${CMAKE_CURRENT_SOURCE_DIR}/determinism.cmake)  # spiral_sim --no-timing, twice
 endif()
 include(${CMAKE_CURRENT_SOURCE_DIR}/consumer.cmake)
-include(${CMAKE_CURRENT_SOURCE_DIR}/embedded.cmake)

@@ -240,19 +240,8 @@ class BasicSlungLoadDiscrete {
   bool has_external_forces() const noexcept { return has_ext_; }
   const ExternalForces<S>& external_forces() const noexcept { return ext_; }
 
-  void step(const StateVec& x, const InputVec& u, StateVec& x_next) const {
-    const S h = static_cast<S>(dt_);
-    if (method_ == DiscreteMethod::kRk4) {
-      if (has_ext_)
-        rk4_step<S>(params_, x, u, ext_, h, x_next);
-      else
-        rk4_step<S>(params_, x, u, h, x_next);
-    } else if (has_ext_) {
-      semi_implicit_euler_step<S>(params_, x, u, ext_, h, x_next);
-    } else {
-      semi_implicit_euler_step<S>(params_, x, u, h, x_next);
-    }
-  }
+  /// x_next = the discrete step from (x, u) (below the class, as the linearisations).
+  void step(const StateVec& x, const InputVec& u, StateVec& x_next) const;
 
   /// x_next and the exact Jacobians of step(): A = dx_next/dx, B = dx_next/du.
   void linearize(const StateVec& x, const InputVec& u, StateVec& x_next, StateMat& A,
@@ -425,9 +414,26 @@ class BasicSlungLoadDiscrete {
   bool has_ext_ = false;
 };
 
-// The two linearisations out of the class: not inline, so that with
+// step() and the two linearisations out of the class: not inline, so that with
 // SLUNGLOAD_EXTERN_TEMPLATES (the end of this file; src/instances) a translation unit does not
-// instantiate them for the instances compiled once in the build's slungload_instances library.
+// instantiate them (nor the model's dynamics under them) for the instances compiled once in
+// the build's slungload_instances library.
+template <typename S>
+void BasicSlungLoadDiscrete<S>::step(const StateVec& x, const InputVec& u,
+                                     StateVec& x_next) const {
+  const S h = static_cast<S>(dt_);
+  if (method_ == DiscreteMethod::kRk4) {
+    if (has_ext_)
+      rk4_step<S>(params_, x, u, ext_, h, x_next);
+    else
+      rk4_step<S>(params_, x, u, h, x_next);
+  } else if (has_ext_) {
+    semi_implicit_euler_step<S>(params_, x, u, ext_, h, x_next);
+  } else {
+    semi_implicit_euler_step<S>(params_, x, u, h, x_next);
+  }
+}
+
 template <typename S>
 void BasicSlungLoadDiscrete<S>::linearize_to_cache(const StateVec& x, const InputVec& u,
                                                    StateVec& x_next,
