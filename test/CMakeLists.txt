@@ -19,11 +19,36 @@ target_compile_features(slungload_heap_guard PUBLIC cxx_std_17)
 # time (docs/build.md) and gives the same numbers (no fast-math, no FMA contraction at the
 # baseline x86-64 target). Empty: the build type's level.
 set(SLUNGLOAD_TEST_OPT "-O1" CACHE STRING "Optimisation flag of the test suites' own units")
+
+# SLUNGLOAD_TEST_PCH: one precompiled header for every suite (GoogleTest, Eigen, the whole core
+# and the fixtures), built once by slungload_test_pch and reused (REUSE_FROM): each suite then
+# neither parses these headers nor instantiates what they instantiate themselves again (CMake
+# passes clang -fpch-instantiate-templates). test_ilqr_noalloc compiled in 29 s with it against
+# 43 s without (docs/build.md). The suites' own definitions (SLUNGLOAD_SOURCE_DIR, ...) are
+# used by their .cpp files only, never by a header in the PCH. Not in the packaging build.
+option(SLUNGLOAD_TEST_PCH "One precompiled header for the test suites" ON)
+if(SLUNGLOAD_TEST_PCH AND NOT SLUNGLOAD_PACKAGE_TESTS_ONLY)
+  add_library(slungload_test_pch OBJECT support/pch.cpp)
+  target_link_libraries(slungload_test_pch PRIVATE slungload::core slungload_warnings GTest::gtest)
+  if(TARGET slungload_instances)
+    target_link_libraries(slungload_test_pch PRIVATE slungload_instances)
+  endif()
+  target_include_directories(slungload_test_pch PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  if(SLUNGLOAD_TEST_OPT)
+    target_compile_options(slungload_test_pch PRIVATE ${SLUNGLOAD_TEST_OPT})
+  endif()
+  target_precompile_headers(slungload_test_pch PRIVATE <gtest/gtest.h> <Eigen/Dense>
+    <slungload/slungload.hpp> [["support/fixtures.hpp"]])
+endif()
+
 function(slungload_add_gtest name)
   cmake_parse_arguments(T "HEAP_GUARD" "DISCOVER_FILTER" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
   if(SLUNGLOAD_TEST_OPT)
     target_compile_options(${name} PRIVATE ${SLUNGLOAD_TEST_OPT})
+  endif()
+  if(TARGET slungload_test_pch)
+    target_precompile_headers(${name} REUSE_FROM slungload_test_pch)
   endif()
   target_link_libraries(${name} PRIVATE slungload::core slungload_warnings GTest::gtest_main ${T_LIBS})
   if(TARGET slungload_instances)
