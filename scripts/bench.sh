@@ -4,6 +4,7 @@
 # JSON under build/bench/results/native/). Then prints the table of docs/benchmarks.md from the JSON
 # (scripts/bench_table.py; `--update-readme` as the first argument rewrites that table).
 # Usage: bash scripts/bench.sh [--update-readme] [extra benchmark flags, e.g. --benchmark_filter=Dare]
+# A --benchmark_filter run writes build/bench/results/filtered/ and prints the rows it has.
 # BUILD_DIR=<existing Release tree> reuses that tree (its options kept) instead of build/bench.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -11,6 +12,16 @@ update=0
 if [ "${1:-}" = "--update-readme" ]; then
   update=1
   shift
+fi
+# a --benchmark_filter run writes its own folder (results/filtered, emptied first), so that it
+# never overwrites the full results the table is made from, and prints the rows it has
+filtered=0
+for arg in "$@"; do
+  case "$arg" in --benchmark_filter*) filtered=1 ;; esac
+done
+if [ "$filtered" = "1" ] && [ "$update" = "1" ]; then
+  echo "bench.sh: --update-readme needs every row: run it without --benchmark_filter" >&2
+  exit 2
 fi
 bash "$here/scripts/setup.sh"
 native="${NATIVE:-0}"
@@ -35,6 +46,13 @@ else
 fi
 # only the benchmark targets (and what they link), not the rest of a shared tree
 cmake --build "$build" -j "$(nproc)" --target $suites
+table_results="$here/build/bench/results"
+if [ "$filtered" = "1" ]; then
+  results="$here/build/bench/results/filtered"
+  [ "$native" = "1" ] && results="$results/native"
+  table_results="$here/build/bench/results/filtered"
+  rm -rf "$results"
+fi
 mkdir -p "$results"
 for b in $suites; do
   exe="$build/bench/$b"
@@ -48,7 +66,9 @@ for b in $suites; do
   mv "$results/$b.json.tmp" "$results/$b.json"
 done
 if [ "$update" = "1" ]; then
-  python3 "$here/scripts/bench_table.py" --results "$here/build/bench/results" --update "$here/docs/benchmarks.md"
+  python3 "$here/scripts/bench_table.py" --results "$table_results" --update "$here/docs/benchmarks.md"
+elif [ "$filtered" = "1" ]; then
+  python3 "$here/scripts/bench_table.py" --results "$table_results" --partial
 else
-  python3 "$here/scripts/bench_table.py" --results "$here/build/bench/results"
+  python3 "$here/scripts/bench_table.py" --results "$table_results"
 fi

@@ -69,7 +69,16 @@ def load(folder):
     out, context = {}, None
     for path in sorted(glob.glob(os.path.join(folder, "*.json"))):
         with open(path) as f:
-            data = json.load(f)
+            text = f.read()
+        if not text.strip():
+            # a suite whose every benchmark a --benchmark_filter left out writes an empty file
+            print(f"bench_table: {path} is empty (no benchmark of that suite ran)", file=sys.stderr)
+            continue
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as e:
+            print(f"bench_table: {path} is not benchmark JSON ({e}): skipped", file=sys.stderr)
+            continue
         context = context or data.get("context")
         for b in data.get("benchmarks", []):
             if b.get("run_type", "iteration") != "iteration" or "error_occurred" in b:
@@ -148,7 +157,13 @@ def main():
     ap.add_argument("--results", default=os.path.join(here, "build", "bench", "results"))
     ap.add_argument("--update", metavar="FILE", nargs="?", const=os.path.join(here, DOC_PAGE),
                     help=f"replace the marked table in FILE (default {DOC_PAGE})")
+    ap.add_argument("--partial", action="store_true",
+                    help="print the rows the results have (a filtered run) and name the others; "
+                         "not with --update, whose table needs every row")
     a = ap.parse_args()
+    if a.partial and a.update:
+        print("bench_table: --partial cannot --update (the table needs every row)", file=sys.stderr)
+        return 2
     default, ctx = load(a.results)
     native, _ = load(os.path.join(a.results, "native"))
     if not default:
@@ -156,9 +171,11 @@ def main():
               file=sys.stderr)
         return 1
     text, missing = table(default, native)
-    if missing:
+    if missing and not a.partial:
         print("bench_table: missing from the results: " + ", ".join(missing), file=sys.stderr)
         return 1
+    if missing:
+        print("bench_table: not in this (filtered) run: " + ", ".join(missing), file=sys.stderr)
     host = ""
     if ctx:
         host = (f"\n\nMeasured {ctx.get('date', '?')} on {ctx.get('host_name', '?')} "
