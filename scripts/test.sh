@@ -2,8 +2,9 @@
 # Builds slungload with every component and warnings as errors, and runs the whole test suite.
 # Usage: bash scripts/test.sh        (build dir: build/ci, override with BUILD_DIR=...)
 # Compiler: clang 14 (TEST_CC/TEST_CXX override it). It builds this tree in about half of
-# gcc 12's time (docs/build.md); gcc keeps -Werror over the core headers in the firmware
-# (arm-none-eabi-gcc, the embedded_firmware test) and over the adapters in CI's colcon stage.
+# gcc 12's time (docs/build.md); gcc 12 keeps -Werror over the adapters and the packaging
+# tests in CI's colcon stage, and arm-none-eabi-gcc compiles the core in the firmware (-Wall
+# -Wextra, the embedded_firmware test).
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 bash "$here/scripts/setup.sh"
