@@ -16,8 +16,8 @@ target_compile_features(slungload_heap_guard PUBLIC cxx_std_17)
 # SLUNGLOAD_TEST_OPT: the optimisation of the suites' own units (their oracles, fixtures and the
 # small-model instances they make); the code they test from src/instances, the adapters and
 # the apps keeps the build type's (-O3 in Release). -O1 compiles them in about 80 % of -O3's
-# time (docs/build.md) and gives the same numbers (no fast-math, no FMA contraction at the
-# baseline x86-64 target). Empty: the build type's level.
+# time (docs/build.md); every suite passes at either level (neither uses fast-math or FMA
+# contraction at the baseline x86-64 target). Empty: the build type's level.
 set(SLUNGLOAD_TEST_OPT "-O1" CACHE STRING "Optimisation flag of the test suites' own units")
 
 # SLUNGLOAD_TEST_PCH: one precompiled header for every suite (GoogleTest, Eigen, the whole core
