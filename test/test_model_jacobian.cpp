@@ -10,6 +10,8 @@
 // The float instantiation is compared with the double one (single-precision round-off).
 // The structured LQ products of the semi-implicit Euler step (discrete.hpp lq_products,
 // lq_gradient) against the dense [A B]^T P [A B] and [A B]^T p with A, B from the cache.
+// The rope-tension Jacobian (tension_jacobian) against autodiff of accelerations_and_tensions
+// (with and without external forces), and its tensions bit for bit.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -180,6 +182,75 @@ TEST_P(ModelJacobian, StructuredLqProductsMatchTheDenseProducts) {
       EXPECT_LE((g - gd).cwiseAbs().maxCoeff() / scale_g, 1e-14) << "dt " << dt;
     }
   }
+}
+
+// The tension Jacobian of the constraint layer against forward-mode autodiff through
+// accelerations_and_tensions(): an independent path (rope_tensions of model.hpp, the
+// quadrotor's Newton equation, differentiated by dual numbers) for the closed form's
+// T_k = rho_k . e_k directions. With external forces too (the MPC plans with its estimate).
+TEST_P(ModelJacobian, TensionJacobianMatchesAutodiff) {
+  const Params p = unequal_params(GetParam());
+  std::mt19937 rng(23);
+  using AD = AutoDiffAccelT<double>;
+  double worst = 0.0;
+  for (int trial = 0; trial < 100; ++trial) {
+    VectorQ q, qd, qdd;
+    VectorU u;
+    random_point(rng, q, qd, u);
+    ExternalForces<double> ext;
+    const bool with_ext = trial % 2 == 1;
+    if (with_ext) {
+      std::uniform_real_distribution<double> f(-2.0, 2.0);
+      for (int i = 0; i < 3; ++i) {
+        ext.payload(i) = f(rng);
+        ext.quad[0](i) = f(rng);
+        ext.quad[1](i) = f(rng);
+      }
+    }
+    AccelJacobian<double> J;
+    Eigen::Vector2d T, T_ref;
+    TensionJacobian<double> JT;
+    tension_jacobian<double>(p, q, qd, u, with_ext ? &ext : nullptr, qdd, J, T, JT);
+    VectorQ qdd_ref;
+    if (with_ext)
+      accelerations_and_tensions<double>(p, q, qd, u, ext, qdd_ref, T_ref);
+    else
+      accelerations_and_tensions<double>(p, q, qd, u, qdd_ref, T_ref);
+    ASSERT_TRUE((T.array() == T_ref.array()).all()) << "trial " << trial;
+    // autodiff
+    VecQ<AD> qa, qda, qdda;
+    VecU<AD> ua;
+    for (int i = 0; i < kNq; ++i) {
+      qa(i) = AD(q(i), AD::DerType::Zero());
+      qda(i) = AD(qd(i), AD::DerType::Zero());
+      if (i >= 3) {
+        qa(i).derivatives()(jac_q(i)) = 1.0;
+        qda(i).derivatives()(jac_qd(i)) = 1.0;
+      }
+    }
+    for (int j = 0; j < kNu; ++j) {
+      ua(j) = AD(u(j), AD::DerType::Zero());
+      ua(j).derivatives()(jac_u(j)) = 1.0;
+    }
+    ExternalForces<AD> ext_ad;
+    for (int i = 0; i < 3; ++i) {
+      ext_ad.payload(i) = AD(ext.payload(i), AD::DerType::Zero());
+      for (int k = 0; k < kNumQuads; ++k) ext_ad.quad[k](i) = AD(ext.quad[k](i), AD::DerType::Zero());
+    }
+    Eigen::Matrix<AD, 2, 1> Ta;
+    accelerations_and_tensions<AD>(p, qa, qda, ua, ext_ad, qdda, Ta);
+    for (int k = 0; k < kNumQuads; ++k) {
+      const double scale = 1.0 + Ta(k).derivatives().cwiseAbs().maxCoeff();
+      for (int c = 0; c < kNumAccelInputs; ++c) {
+        const double err = std::abs(JT(k, c) - Ta(k).derivatives()(c)) / scale;
+        worst = std::max(worst, err);
+        ASSERT_LE(err, 1e-12) << "rope " << k << " column " << c << " trial " << trial
+                              << ": closed form " << JT(k, c) << " autodiff "
+                              << Ta(k).derivatives()(c);
+      }
+    }
+  }
+  std::printf("tension Jacobian, worst relative difference: %.2e\n", worst);
 }
 
 INSTANTIATE_TEST_SUITE_P(DragModels, ModelJacobian,

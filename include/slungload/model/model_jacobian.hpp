@@ -62,6 +62,10 @@ constexpr int jac_u(int j) { return 2 * (kNq - 3) + j; }
 
 template <typename S>
 using AccelJacobian = Eigen::Matrix<S, kNq, kNumAccelInputs>;
+/// dT/d(q[3..12], qd[3..12], u) of the two rope tensions (rows T_1, T_2; the columns of
+/// AccelJacobian).
+template <typename S>
+using TensionJacobian = Eigen::Matrix<S, kNumQuads, kNumAccelInputs>;
 
 namespace detail {
 
@@ -102,7 +106,9 @@ namespace detail {
 template <typename S>
 inline void acceleration_jacobian_impl(const Params& p, const VecQ<S>& q, const VecQ<S>& qd,
                                        const VecU<S>& u, const ExternalForces<S>* ext,
-                                       VecQ<S>& qdd, AccelJacobian<S>& J);
+                                       VecQ<S>& qdd, AccelJacobian<S>& J,
+                                       Eigen::Matrix<S, kNumQuads, 1>* T = nullptr,
+                                       TensionJacobian<S>* JT = nullptr);
 }  // namespace detail
 
 /// qdd(q, qd, u) (bit for bit the value of accelerations()) and its closed-form Jacobian J
@@ -131,11 +137,28 @@ inline void acceleration_jacobian(const Params& p, const VecQ<S>& q, const VecQ<
   detail::acceleration_jacobian_impl<S>(p, q, qd, u, &ext, qdd, J);
 }
 
+/// The rope tensions T (bit for bit those of accelerations_and_tensions(), with `ext` when
+/// not null) and their closed-form Jacobian JT (2 x 28, the columns of AccelJacobian):
+/// with T_k = rho_k . e_k (top of this file), every direction of quadrotor k gives
+///   d T_j = [j = k] d rho_k . e_j + rho_j . d e_j,   d e_j = [j = k] d G_k - m_j d xi_P_ddot,
+/// the same directions as the accelerations (the attitude rates do not enter T). The cost is
+/// that of acceleration_jacobian (whose J comes out too). Checked against autodiff of
+/// accelerations_and_tensions() in test_model_jacobian.cpp.
+template <typename S>
+inline void tension_jacobian(const Params& p, const VecQ<S>& q, const VecQ<S>& qd,
+                             const VecU<S>& u, const ExternalForces<S>* ext, VecQ<S>& qdd,
+                             AccelJacobian<S>& J, Eigen::Matrix<S, kNumQuads, 1>& T,
+                             TensionJacobian<S>& JT) {
+  detail::acceleration_jacobian_impl<S>(p, q, qd, u, ext, qdd, J, &T, &JT);
+}
+
 namespace detail {
 template <typename S>
 inline void acceleration_jacobian_impl(const Params& p, const VecQ<S>& q, const VecQ<S>& qd,
                                        const VecU<S>& u, const ExternalForces<S>* ext,
-                                       VecQ<S>& qdd, AccelJacobian<S>& J) {
+                                       VecQ<S>& qdd, AccelJacobian<S>& J,
+                                       Eigen::Matrix<S, kNumQuads, 1>* T_out,
+                                       TensionJacobian<S>* JT) {
   using std::cos;
   using std::sin;
   QuadTerms<S> t[kNumQuads];
@@ -148,6 +171,8 @@ inline void acceleration_jacobian_impl(const Params& p, const VecQ<S>& q, const 
   if (ext != nullptr) f.template segment<3>(qi::kXP) += ext->payload;
   accelerations<S>(p, t, f, qdd);
   J.setZero();
+  if (T_out != nullptr) rope_tensions<S>(p, t, qdd, *T_out);
+  if (JT != nullptr) JT->setZero();
 
   // ---- translational rows -------------------------------------------------------------
   const S g = cst<S>(p.gravity);
@@ -171,6 +196,7 @@ inline void acceleration_jacobian_impl(const Params& p, const VecQ<S>& q, const 
   constexpr int kRows[7] = {qi::kXP, qi::kYP, qi::kZP, qi::alpha(0), qi::beta(0),
                             qi::alpha(1), qi::beta(1)};
   using Vec7 = Eigen::Matrix<S, 7, 1>;
+  using Vec2 = Eigen::Matrix<S, kNumQuads, 1>;
   for (int k = 0; k < kNumQuads; ++k) {
     const RopeGeometry<S>& r = t[k].rope;
     const int a = qi::alpha(k), b = qi::beta(k), ek = qi::eta(k);
@@ -180,9 +206,11 @@ inline void acceleration_jacobian_impl(const Params& p, const VecQ<S>& q, const 
     const Vec3<S> c_a = -r.d_a * (ad * ad) + r_aab * (S(2) * ad * bd) - r.d_a * (bd * bd);
     const Vec3<S> c_b = r_aab * (ad * ad) - r.d_a * (S(2) * ad * bd) - r.d_b * (bd * bd);
 
-    // One direction of quadrotor k: returns the 7 translational-row derivatives.
+    // One direction of quadrotor k: returns the 7 translational-row derivatives (and, into
+    // dT, those of the two tensions).
     const auto direction = [&](const Vec3<S>& d_rho, const Vec3<S>& d_rho_a,
-                               const Vec3<S>& d_rho_b, const Vec3<S>& d_G, const S& d_cb2) {
+                               const Vec3<S>& d_rho_b, const Vec3<S>& d_G, const S& d_cb2,
+                               Vec2& dT) {
       const Vec3<S> rr = d_rho * T[k] + r.rho * (d_rho.dot(e[k]) + r.rho.dot(d_G));
       const Vec3<S> d_acc = Sinv * rr;
       Vec7 out;
@@ -201,18 +229,26 @@ inline void acceleration_jacobian_impl(const Params& p, const VecQ<S>& q, const 
         if (j == k) dda -= qdd(ja) * d_cb2 / cb2[j];
         out(3 + 2 * j) = dda;
         out(4 + 2 * j) = (nb + rj.d_b.dot(d_e)) / mL[j];
+        dT(j) = rj.rho.dot(d_e) + (j == k ? d_rho.dot(e[j]) : S(0));
       }
       return out;
     };
     const Vec3<S> zero = Vec3<S>::Zero();
-    const Vec7 d_alpha = direction(r.d_a, r.d_aa, r.d_ab, -mL[k] * c_a, S(0));
-    const Vec7 d_beta = direction(r.d_b, r.d_ab, r.d_bb, -mL[k] * c_b, S(-2) * sb * cb);
-    const Vec7 d_alpha_dot =
-        direction(zero, zero, zero, (S(-2) * mL[k]) * (r.d_aa * ad + r.d_ab * bd), S(0));
-    const Vec7 d_beta_dot =
-        direction(zero, zero, zero, (S(-2) * mL[k]) * (r.d_ab * ad + r.d_bb * bd), S(0));
+    Vec2 dT_alpha, dT_beta, dT_alpha_dot, dT_beta_dot;
+    const Vec7 d_alpha = direction(r.d_a, r.d_aa, r.d_ab, -mL[k] * c_a, S(0), dT_alpha);
+    const Vec7 d_beta =
+        direction(r.d_b, r.d_ab, r.d_bb, -mL[k] * c_b, S(-2) * sb * cb, dT_beta);
+    const Vec7 d_alpha_dot = direction(
+        zero, zero, zero, (S(-2) * mL[k]) * (r.d_aa * ad + r.d_ab * bd), S(0), dT_alpha_dot);
+    const Vec7 d_beta_dot = direction(
+        zero, zero, zero, (S(-2) * mL[k]) * (r.d_ab * ad + r.d_bb * bd), S(0), dT_beta_dot);
     Eigen::Matrix<S, 7, 3> dF;  // d(rows) / d F_k
-    for (int i = 0; i < 3; ++i) dF.col(i) = direction(zero, zero, zero, Vec3<S>::Unit(i), S(0));
+    Eigen::Matrix<S, kNumQuads, 3> dT_dF;
+    for (int i = 0; i < 3; ++i) {
+      Vec2 dTi;
+      dF.col(i) = direction(zero, zero, zero, Vec3<S>::Unit(i), S(0), dTi);
+      dT_dF.col(i) = dTi;
+    }
 
     // chain rule through F_k = R_k f_body(u_k)
     Vec3<S> fb, tau_unused;
@@ -234,6 +270,15 @@ inline void acceleration_jacobian_impl(const Params& p, const VecQ<S>& q, const 
       dtau_du.col(j) = dtau;
     }
     const Eigen::Matrix<S, 7, kRotorsPerQuad> d_u = dF * dF_du;
+    if (JT != nullptr) {
+      JT->col(jac_q(a)) = dT_alpha;
+      JT->col(jac_q(b)) = dT_beta;
+      JT->col(jac_qd(a)) = dT_alpha_dot;
+      JT->col(jac_qd(b)) = dT_beta_dot;
+      JT->template middleCols<3>(jac_q(ek)) = dT_dF * dF_deta;
+      for (int j = 0; j < kRotorsPerQuad; ++j)
+        JT->col(jac_u(u_rotor(k, j))) = dT_dF * dF_du.col(j);
+    }
     for (int row = 0; row < 7; ++row) {
       const int i = kRows[row];
       J(i, jac_q(a)) = d_alpha(row);

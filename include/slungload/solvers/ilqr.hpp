@@ -46,6 +46,19 @@
 //  backward pass at the returned trajectory (x*, u*), except kIterationLimit with
 //  refresh_gains = false.
 //
+// Stage constraints c(x_t, u_t) <= 0 (constraints.hpp; add_constraint): an augmented
+// Lagrangian around the iteration above. Every rollout adds phi(c) of each row to the cost,
+// the backward pass adds its gradient to lx, lu and its Gauss-Newton Hessian to the
+// Q-function, and solve() runs up to constraints.max_outer_updates inner solves (each the
+// iteration above with its own max_iterations budget), updating the multipliers and
+// penalties after each:
+//   converged inner solve and max c <= tolerance   -> kConverged
+//   budget of updates used, inner converged         -> kConstraintsViolated (c > tolerance)
+//   budget used, inner at its iteration limit        -> the inner status
+// The multipliers and penalties persist between solves (a warm start, as the controls do);
+// shift_constraint_state() moves them with a receding horizon (the MPC), reset_multipliers()
+// clears them. Without constraints nothing of this runs.
+//
 // Scalar: the model's (Model::StateVec::Scalar, double or float); every vector, matrix and cost
 // is in it; options and statistics are double (ilqr_options_for<S> raises the tolerances that
 // sit below float's resolution).
@@ -69,6 +82,7 @@
 #include <Eigen/Core>
 
 #include "slungload/solvers/box_qp.hpp"
+#include "slungload/solvers/constraints.hpp"
 #include "slungload/solvers/ilqr_types.hpp"
 #include "slungload/solvers/riccati.hpp"
 #include "slungload/solvers/storage.hpp"
@@ -140,6 +154,9 @@ class Ilqr {
   static constexpr bool kHasLqProducts = kHasCompactCache && detail::HasLqProducts<Model>::value;
   using LqHessian = Eigen::Matrix<Scalar, kN + kM, kN + kM>;
   using LqGradient = Eigen::Matrix<Scalar, kN + kM, 1>;
+  using Constraint = StageConstraint<Model>;
+  using ConstraintVec = Eigen::Matrix<Scalar, kMaxConstraintRows, 1>;
+  using ConstraintEval = typename Constraint::Rows;
 
   /// How the linearisation along the trajectory is kept between backward passes.
   enum class CacheMode { kNone = 0, kCompact, kFull };
@@ -187,6 +204,10 @@ class Ilqr {
     uref_.assign(nu, InputVec::Zero());
     k_.assign(nu, InputVec::Zero());
     K_.assign(nu, GainMat::Zero());
+    c_.assign(nu, ConstraintVec::Zero());
+    c_trial_.assign(nu, ConstraintVec::Zero());
+    lambda_.assign(nu, ConstraintVec::Zero());
+    rho_.assign(nu, ConstraintVec::Constant(penalty_init()));
     allocate_cache();
     cost_ = Scalar(0);
     stats_ = IlqrSolveStats{};
@@ -201,7 +222,10 @@ class Ilqr {
     return (x_.capacity() + x_trial_.capacity() + xref_.capacity()) * sizeof(StateVec) +
            (u_.capacity() + u_trial_.capacity() + uref_.capacity() + k_.capacity()) *
                sizeof(InputVec) +
-           K_.capacity() * sizeof(GainMat) + compact_cache_.capacity() * sizeof(CompactCache) +
+           K_.capacity() * sizeof(GainMat) +
+           (c_.capacity() + c_trial_.capacity() + lambda_.capacity() + rho_.capacity()) *
+               sizeof(ConstraintVec) +
+           compact_cache_.capacity() * sizeof(CompactCache) +
            A_cache_.capacity() * sizeof(StateMat) + B_cache_.capacity() * sizeof(InputMat);
   }
   /// Heap bytes held (0 with StaticStorage).
@@ -209,7 +233,8 @@ class Ilqr {
     return x_.heap_bytes() + x_trial_.heap_bytes() + xref_.heap_bytes() + u_.heap_bytes() +
            u_trial_.heap_bytes() + uref_.heap_bytes() + k_.heap_bytes() + K_.heap_bytes() +
            compact_cache_.heap_bytes() + A_cache_.heap_bytes() + B_cache_.heap_bytes() +
-           iter_stats_.heap_bytes();
+           c_.heap_bytes() + c_trial_.heap_bytes() + lambda_.heap_bytes() +
+           rho_.heap_bytes() + iter_stats_.heap_bytes();
   }
   /// The cache in use (decided by reserve() / set_options() from the options and the model).
   CacheMode cache_mode() const { return cache_mode_; }
@@ -317,6 +342,71 @@ class Ilqr {
     callback_data_ = user_data;
   }
 
+  // ---- stage constraints (constraints.hpp) ----------------------------------------------------
+
+  /// Adds c(x_t, u_t) <= 0 at every knot t = 0 .. N-1. Returns false (and adds nothing) when
+  /// the function is null, its rows are < 1, the rows of all constraints would pass
+  /// kMaxConstraintRows or kMaxStageConstraints functions are held. Resets the multipliers.
+  bool add_constraint(const Constraint& c) {
+    if (c.evaluate == nullptr || c.rows < 1 || num_constraints_ >= kMaxStageConstraints ||
+        constraint_rows_ + c.rows > kMaxConstraintRows)
+      return false;
+    ++revision_;
+    constraints_[num_constraints_] = c;
+    constraint_row0_[num_constraints_] = constraint_rows_;
+    ++num_constraints_;
+    constraint_rows_ += c.rows;
+    reset_multipliers();
+    return true;
+  }
+  void clear_constraints() {
+    ++revision_;
+    num_constraints_ = 0;
+    constraint_rows_ = 0;
+    reset_multipliers();
+  }
+  int num_constraints() const { return num_constraints_; }
+  int num_constraint_rows() const { return constraint_rows_; }
+  const Constraint& constraint(int j) const { return constraints_[j]; }
+  /// First row of constraint j in the per-knot vectors.
+  int constraint_row(int j) const { return constraint_row0_[j]; }
+  /// lambda = 0 and rho = penalty_init at every knot.
+  void reset_multipliers() {
+    std::fill(lambda_.begin(), lambda_.end(), ConstraintVec::Zero());
+    std::fill(rho_.begin(), rho_.end(), ConstraintVec::Constant(penalty_init()));
+  }
+  /// Moves the multipliers and penalties `shift` knots ahead (a receding horizon:
+  /// lambda_i <- lambda(shift + i), linear between knots, the last knot's past the end).
+  void shift_constraint_state(double shift) {
+    if (!(shift > 0.0) || horizon_ < 1) return;
+    const int N = horizon_;
+    for (int i = 0; i < N; ++i) {
+      const double s = shift + static_cast<double>(i);
+      const long j = static_cast<long>(s + 1e-9);
+      if (j >= N - 1) {
+        lambda_[idx(i)] = lambda_[idx(N - 1)];
+        rho_[idx(i)] = rho_[idx(N - 1)];
+        continue;
+      }
+      const Scalar w = static_cast<Scalar>(s - static_cast<double>(j));
+      const std::size_t a = static_cast<std::size_t>(j);
+      lambda_[idx(i)] = (Scalar(1) - w) * lambda_[a] + w * lambda_[a + 1];
+      rho_[idx(i)] = rho_[a].cwiseMax(rho_[a + 1]);
+    }
+  }
+  /// c, lambda and rho at knot t = 0 .. N-1 (rows 0 .. num_constraint_rows() - 1; c of the
+  /// current trajectory).
+  const ConstraintVec& constraint_value(int t) const { return c_[idx(t)]; }
+  const ConstraintVec& multiplier(int t) const { return lambda_[idx(t)]; }
+  const ConstraintVec& penalty(int t) const { return rho_[idx(t)]; }
+  /// Evaluates every constraint at (x, u) of knot t into out (rows 0 .. rows - 1).
+  void evaluate_constraints(int t, const StateVec& x, const InputVec& u, bool jacobian,
+                            ConstraintEval& out) const {
+    for (int j = 0; j < num_constraints_; ++j)
+      constraints_[j].evaluate(constraints_[j], model_, t, x, u, jacobian, constraint_row0_[j],
+                               out);
+  }
+
   // ---- solve (no heap allocation) -----------------------------------------------------------
 
   /// Optimises the controls from the initial state x0, warm-started from the stored control
@@ -359,7 +449,8 @@ class Ilqr {
   /// reserve(), set_control(s), set_input_bounds, rollout() and compute_gains() increments
   /// it. A controller flying the plan (PlanController) compares it with the value it armed.
   std::uint64_t revision() const noexcept { return revision_; }
-  /// J of the current trajectory (x*, u* after a solve).
+  /// J of the current trajectory (x*, u* after a solve), with the augmented-Lagrangian terms
+  /// of the current multipliers when constraints are set (constraint_cost()).
   Scalar cost() const { return cost_; }
   const IlqrSolveStats& stats() const { return stats_; }
   /// Entries of the iteration log: the iterations of the last solve, or with StaticStorage's
@@ -385,6 +476,12 @@ class Ilqr {
     clamp_input(u);
   }
   const Model& model() const { return model_; }
+  /// Sum over the knots of the augmented-Lagrangian terms in cost() (0 without constraints).
+  Scalar constraint_cost() const {
+    Scalar J = Scalar(0);
+    for (int t = 0; t < horizon_; ++t) J += knot_penalty(idx(t), c_[idx(t)]);
+    return J;
+  }
   /// The model, to change what it may change between solves (the MPC's disturbance estimate:
   /// BasicSlungLoadDiscrete::set_external_forces); not during a solve.
   Model& mutable_model() noexcept { return model_; }
@@ -415,6 +512,67 @@ class Ilqr {
   };
 
   static std::size_t idx(int t) { return static_cast<std::size_t>(t); }
+  Scalar penalty_init() const { return static_cast<Scalar>(options_.constraints.penalty_init); }
+
+  /// Sum of phi over the rows of knot i for the values c.
+  Scalar knot_penalty(std::size_t i, const ConstraintVec& c) const {
+    Scalar J = Scalar(0);
+    for (int r = 0; r < constraint_rows_; ++r) J += al_penalty(c(r), lambda_[i](r), rho_[i](r));
+    return J;
+  }
+  /// c of knot t at (x, u) into c; returns phi's sum (NaN when c is not finite).
+  Scalar constrained_penalty(int t, const StateVec& x, const InputVec& u, ConstraintVec& c) {
+    evaluate_constraints(t, x, u, false, cw_);
+    c = cw_.c;
+    for (int r = 0; r < constraint_rows_; ++r)
+      if (!std::isfinite(c(r))) return std::numeric_limits<Scalar>::quiet_NaN();
+    return knot_penalty(idx(t), c);
+  }
+  /// The violation statistics of the current trajectory into stats_; returns max c (0 when
+  /// every row is satisfied).
+  double constraint_statistics() {
+    double vmax = 0.0, rho_max = 0.0, lam_max = 0.0;
+    int active = 0;
+    for (int j = 0; j < num_constraints_; ++j)
+      stats_.constraint_max[j] = -std::numeric_limits<double>::infinity();
+    for (int t = 0; t < horizon_; ++t) {
+      const std::size_t i = idx(t);
+      for (int j = 0; j < num_constraints_; ++j)
+        for (int r = constraint_row0_[j]; r < constraint_row0_[j] + constraints_[j].rows; ++r) {
+          const double c = static_cast<double>(c_[i](r));
+          stats_.constraint_max[j] = std::max(stats_.constraint_max[j], c);
+          vmax = std::max(vmax, c);
+          if (c > 0.0 || lambda_[i](r) > Scalar(0)) ++active;
+          rho_max = std::max(rho_max, static_cast<double>(rho_[i](r)));
+          lam_max = std::max(lam_max, static_cast<double>(lambda_[i](r)));
+        }
+    }
+    stats_.max_constraint_violation = vmax;
+    stats_.active_constraints = active;
+    stats_.max_penalty = rho_max;
+    stats_.max_multiplier = lam_max;
+    return vmax;
+  }
+  /// One multiplier and penalty update at the current trajectory (see constraints.hpp), then
+  /// cost_ with the new multipliers.
+  void update_multipliers() {
+    const IlqrConstraintOptions& o = options_.constraints;
+    const Scalar lam_max = static_cast<Scalar>(o.multiplier_max);
+    const Scalar rho_max = static_cast<Scalar>(o.penalty_max);
+    const Scalar factor = static_cast<Scalar>(o.penalty_factor);
+    const Scalar tol = static_cast<Scalar>(o.tolerance);
+    Scalar J = Scalar(0);
+    for (int t = 0; t < horizon_; ++t) {
+      const std::size_t i = idx(t);
+      for (int r = 0; r < constraint_rows_; ++r) {
+        const Scalar c = c_[i](r);
+        lambda_[i](r) = std::min(std::max(Scalar(0), lambda_[i](r) + rho_[i](r) * c), lam_max);
+        if (c > tol) rho_[i](r) = std::min(rho_[i](r) * factor, rho_max);
+      }
+      J += stage_cost(t, x_[i], u_[i]) + knot_penalty(i, c_[i]);
+    }
+    cost_ = J + terminal_cost(x_[idx(horizon_)]);
+  }
   template <typename Derived>
   static bool symmetric(const Eigen::MatrixBase<Derived>& W) {
     const Scalar scale = std::max(Scalar(1), W.cwiseAbs().maxCoeff());
@@ -428,7 +586,11 @@ class Ilqr {
            o.mu_min > 0.0 && o.mu_max >= o.mu_min && o.mu_factor > 1.0 &&
            o.cost_tolerance >= 0.0 && o.feedforward_tolerance >= 0.0 &&
            o.box_qp.max_iterations >= 1 && o.box_qp.step_factor > 0.0 &&
-           o.box_qp.step_factor < 1.0;
+           o.box_qp.step_factor < 1.0 && o.constraints.max_outer_updates >= 1 &&
+           o.constraints.tolerance >= 0.0 && o.constraints.penalty_init > 0.0 &&
+           o.constraints.penalty_factor >= 1.0 &&
+           o.constraints.penalty_max >= o.constraints.penalty_init &&
+           o.constraints.multiplier_max > 0.0;
   }
   static double seconds(typename Clock::time_point a, typename Clock::time_point b) {
     return std::chrono::duration<double>(b - a).count();
@@ -491,6 +653,7 @@ class Ilqr {
     Scalar J = Scalar(0);
     for (int t = 0; t < horizon_; ++t) {
       J += stage_cost(t, x_[idx(t)], u_[idx(t)]);
+      if (constraint_rows_ > 0) J += constrained_penalty(t, x_[idx(t)], u_[idx(t)], c_[idx(t)]);
       model_.step(x_[idx(t)], u_[idx(t)], x_[idx(t + 1)]);
     }
     J += terminal_cost(x_[idx(horizon_)]);
@@ -509,6 +672,7 @@ class Ilqr {
       u.noalias() += K_[i] * (x_trial_[i] - x_[i]);
       clamp_input(u);
       J += stage_cost(t, x_trial_[i], u);
+      if (constraint_rows_ > 0) J += constrained_penalty(t, x_trial_[i], u, c_trial_[i]);
       model_.step(x_trial_[i], u, x_trial_[i + 1]);
       if (!std::isfinite(J)) return std::numeric_limits<Scalar>::quiet_NaN();
     }
@@ -628,6 +792,8 @@ class Ilqr {
   /// Backward pass at the current (x_, u_) with regularisation mu; fills K_, k_ (out of the
   /// class, as solve()).
   BackwardResult backward_pass(double mu, bool unconstrained_pass);
+  /// The iteration of the top of this file from x0 (stats_ is not reset: solve() does).
+  IlqrStatus solve_inner(const StateVec& x0, typename Clock::time_point t_solve);
 
   static constexpr int kStateKnots = kMaxKnots > 0 ? kMaxKnots + 1 : 0;
   // StaticStorage: the compact cache has K entries when the storage asks for a cache (else a
@@ -659,6 +825,14 @@ class Ilqr {
   StateArray<StateVec> x_, x_trial_, xref_;
   ControlArray<InputVec> u_, u_trial_, uref_, k_;
   ControlArray<GainMat> K_;
+  // stage constraints: the functions, and per knot c (current and trial), lambda, rho
+  Constraint constraints_[kMaxStageConstraints];
+  int constraint_row0_[kMaxStageConstraints] = {0, 0, 0, 0};
+  int num_constraints_ = 0;
+  int constraint_rows_ = 0;
+  ControlArray<ConstraintVec> c_, c_trial_, lambda_, rho_;
+  ConstraintEval cw_{};
+  ConstraintVec al_w_ = ConstraintVec::Zero();  ///< max(0, lambda + rho c) of the knot
   // linearisation cache: knots t >= cached_from_ of the current trajectory are cached
   CacheMode cache_mode_ = CacheMode::kNone;
   KnotArray<CompactCache, kCacheKnots> compact_cache_;
@@ -724,12 +898,41 @@ typename Ilqr<Model, Storage, Clock>::BackwardResult Ilqr<Model, Storage, Clock>
       lx_.noalias() = Q_.lazyProduct(e_);
       lu_.noalias() = R_.lazyProduct(du_);
     }
+    // augmented Lagrangian (constraints.hpp): the gradient max(0, lambda + rho c) dc into
+    // lx, lu; the Gauss-Newton Hessian below, once the Q-function exists
+    int active_rows = 0;
+    if (constraint_rows_ > 0) {
+      evaluate_constraints(t, x_[i], u_[i], true, cw_);
+      for (int row = 0; row < constraint_rows_; ++row) {
+        const Scalar w = lambda_[i](row) + rho_[i](row) * cw_.c(row);
+        al_w_(row) = w > Scalar(0) ? w : Scalar(0);
+        if (w > Scalar(0)) {
+          lx_.noalias() += w * cw_.cx.row(row).transpose();
+          lu_.noalias() += w * cw_.cu.row(row).transpose();
+          ++active_rows;
+        }
+      }
+    }
     // regularisation of P+ (state) needs P+ before the Q-function consumes it
     const Scalar mu_s = state_reg ? static_cast<Scalar>(mu) * regularization_scale(P_) : Scalar(0);
     if (structured)
       structured_q_function(i);
     else
       riccati_q_function<kN, kM, Scalar>(A_, B_, P_, p_, Q_, lux_zero_, R_, lx_, lu_, qf_, ws_);
+    if (active_rows > 0) {
+      for (int row = 0; row < constraint_rows_; ++row) {
+        if (!(al_w_(row) > Scalar(0))) continue;
+        const Scalar rho = rho_[i](row);
+        qf_.Qxx.noalias() += rho * (cw_.cx.row(row).transpose() * cw_.cx.row(row));
+        qf_.Qux.noalias() += rho * (cw_.cu.row(row).transpose() * cw_.cx.row(row));
+        qf_.Quu.noalias() += rho * (cw_.cu.row(row).transpose() * cw_.cu.row(row));
+      }
+      if (!qf_.Qxx.allFinite() || !qf_.Qux.allFinite() || !lx_.allFinite() ||
+          !lu_.allFinite()) {
+        r.non_finite = true;
+        return r;
+      }
+    }
     // regularised Hessians Huu_, Hux_ for the gains (Tassa 2012; see ilqr_types.hpp)
     Huu_ = qf_.Quu;
     Hux_ = qf_.Qux;
@@ -794,12 +997,43 @@ IlqrStatus Ilqr<Model, Storage, Clock>::solve(const StateVec& x0) {
   if (horizon_ < 1) return finish(IlqrStatus::kNotReserved, t_solve);
   if (!options_valid_) return finish(IlqrStatus::kInvalidInput, t_solve);
   if (!x0.allFinite()) return finish(IlqrStatus::kNonFinite, t_solve);
+  if (constraint_rows_ == 0) return solve_inner(x0, t_solve);
+  // augmented Lagrangian (the top of this file): inner solves and multiplier updates
+  const double tol = options_.constraints.tolerance;
+  for (int outer = 0;; ++outer) {
+    const IlqrStatus st = solve_inner(x0, t_solve);
+    if (outer == 0)
+      stats_.initial_constraint_violation = stats_.max_constraint_violation;  // see below
+    const bool usable = st == IlqrStatus::kConverged || st == IlqrStatus::kIterationLimit ||
+                        st == IlqrStatus::kStepRejected;
+    const double v = constraint_statistics();
+    if (!usable) return finish(st, t_solve);
+    ++stats_.outer_updates;
+    if (st == IlqrStatus::kConverged && v <= tol) return finish(st, t_solve);
+    update_multipliers();
+    stats_.final_cost = static_cast<double>(cost_);
+    if (outer + 1 >= options_.constraints.max_outer_updates) {
+      constraint_statistics();
+      stats_.max_constraint_violation = v;  // of the returned trajectory, before the update
+      return finish(st == IlqrStatus::kConverged ? IlqrStatus::kConstraintsViolated : st,
+                    t_solve);
+    }
+  }
+}
+
+template <class Model, class Storage, class Clock>
+IlqrStatus Ilqr<Model, Storage, Clock>::solve_inner(const StateVec& x0,
+                                                    typename Clock::time_point t_solve) {
   x0_ = x0;
   for (int t = 0; t < horizon_; ++t) clamp_input(u_[idx(t)]);
   cost_ = rollout_open_loop();
   cached_from_ = horizon_;
   ++stats_.rollouts;
-  stats_.initial_cost = cost_;
+  if (stats_.rollouts == 1) {
+    stats_.initial_cost = cost_;
+    if (constraint_rows_ > 0)
+      stats_.max_constraint_violation = constraint_statistics();  // the start's, for solve()
+  }
   if (!std::isfinite(cost_)) return finish(IlqrStatus::kNonFinite, t_solve);
 
   double mu = options_.mu_init;
@@ -886,6 +1120,7 @@ IlqrStatus Ilqr<Model, Storage, Clock>::solve(const StateVec& x0) {
       if (std::isfinite(J_trial) && actual > Scalar(0) && actual >= armijo * expected) {
         x_.swap(x_trial_);
         u_.swap(u_trial_);
+        if (constraint_rows_ > 0) c_.swap(c_trial_);
         it.accepted = true;
         it.alpha = static_cast<double>(alpha);
         it.cost_decrease = static_cast<double>(actual);

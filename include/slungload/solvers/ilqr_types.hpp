@@ -6,6 +6,7 @@
 #include <cstddef>
 
 #include "slungload/solvers/box_qp.hpp"
+#include "slungload/solvers/constraints.hpp"
 
 namespace slungload {
 
@@ -23,6 +24,10 @@ enum class IlqrStatus {
   kInvalidInput,         ///< invalid weights / bounds / options
   kAborted,              ///< the progress callback asked to stop
   kNotSolved,            ///< solve() has not run yet
+  /// With stage constraints: the inner problem converged at every multiplier update of the
+  /// budget (IlqrConstraintOptions::max_outer_updates) but a constraint is still violated by
+  /// more than the tolerance (stats().max_constraint_violation says by how much)
+  kConstraintsViolated,
 };
 
 inline const char* to_string(IlqrStatus s) {
@@ -41,16 +46,20 @@ inline const char* to_string(IlqrStatus s) {
     case IlqrStatus::kInvalidInput: return "invalid input";
     case IlqrStatus::kAborted: return "aborted by the progress callback";
     case IlqrStatus::kNotSolved: return "not solved";
+    case IlqrStatus::kConstraintsViolated:
+      return "converged with a constraint violated past its tolerance";
   }
   return "unknown";
 }
 
 /// Whether a plan ending in `s` may be flown: converged, or (when accept_iteration_limit)
-/// stopped at its iteration budget on an accepted step. kStepRejected and every failure are
+/// stopped at its iteration budget on an accepted step or with a constraint still violated
+/// (kConstraintsViolated: the best plan the budget gave). kStepRejected and every failure are
 /// refused (PlanController::arm, the MPC's replan).
 constexpr bool ilqr_plan_accepted(IlqrStatus s, bool accept_iteration_limit) noexcept {
   return s == IlqrStatus::kConverged ||
-         (accept_iteration_limit && s == IlqrStatus::kIterationLimit);
+         (accept_iteration_limit &&
+          (s == IlqrStatus::kIterationLimit || s == IlqrStatus::kConstraintsViolated));
 }
 
 /// Which convergence test ended the solve.
@@ -114,6 +123,8 @@ struct IlqrOptions {
   /// the trajectory near the reference, after which the box QP takes over.
   int unconstrained_warmup = 1;
   BoxQpOptions<double> box_qp{};
+  /// The augmented Lagrangian of the stage constraints (constraints.hpp; unused without).
+  IlqrConstraintOptions constraints{};
 };
 
 /// One backward pass (plus its line search), recorded after it ends.
@@ -152,6 +163,18 @@ struct IlqrSolveStats {
   double final_feedforward_norm = -1.0;
   double final_mu = 0.0;             ///< mu of that backward pass
   double solve_time_s = 0.0;
+  // ---- stage constraints (constraints.hpp; all 0 without) --------------------------------
+  int outer_updates = 0;             ///< multiplier updates (inner solves) of this solve
+  /// max over knots and rows of c at the first rollout (> 0: an infeasible start) and at the
+  /// returned trajectory
+  double initial_constraint_violation = 0.0;
+  double max_constraint_violation = 0.0;
+  int active_constraints = 0;        ///< rows with lambda > 0 or c > 0 at the end
+  double max_penalty = 0.0;          ///< largest rho
+  double max_multiplier = 0.0;       ///< largest lambda
+  /// max over knots and rows of each registered constraint function's c at the returned
+  /// trajectory (e.g. T_min - min T for the tension constraint)
+  double constraint_max[kMaxStageConstraints] = {0.0, 0.0, 0.0, 0.0};
 };
 
 /// Progress callback: called after every iteration from inside solve() (no allocation on
