@@ -19,3 +19,6 @@ slungload_add_gtest(test_ilqr_truth SOURCES ${CMAKE_CURRENT_LIST_DIR}/test_ilqr_
 # the slung load: the LQR warm start from an offset, the DARE terminal weight, the compact
 # linearisation cache against the uncached path
 slungload_add_gtest(test_ilqr_spiral SOURCES ${CMAKE_CURRENT_LIST_DIR}/test_ilqr_spiral.cpp)
+# stage constraints (augmented Lagrangian): a closed-form KKT optimum, a constraint that never
+# binds, the slung load's tension floor and an infeasible start
+slungload_add_gtest(test_ilqr_constraints SOURCES ${CMAKE_CURRENT_LIST_DIR}/test_ilqr_constraints.cpp)

@@ -1009,12 +1009,14 @@ IlqrStatus Ilqr<Model, Storage, Clock>::solve(const StateVec& x0) {
     const double v = constraint_statistics();
     if (!usable) return finish(st, t_solve);
     ++stats_.outer_updates;
-    if (st == IlqrStatus::kConverged && v <= tol) return finish(st, t_solve);
+    // the update also after the last inner solve: lambda + rho c is the multiplier estimate
+    // of the returned trajectory (first-order, PHR), and the warm start of the next solve
     update_multipliers();
-    stats_.final_cost = static_cast<double>(cost_);
-    if (outer + 1 >= options_.constraints.max_outer_updates) {
-      constraint_statistics();
-      stats_.max_constraint_violation = v;  // of the returned trajectory, before the update
+    const bool done = st == IlqrStatus::kConverged && v <= tol;
+    if (done || outer + 1 >= options_.constraints.max_outer_updates) {
+      constraint_statistics();              // the multipliers and penalties after the update
+      stats_.max_constraint_violation = v;  // of the returned trajectory
+      if (done) return finish(st, t_solve);
       return finish(st == IlqrStatus::kConverged ? IlqrStatus::kConstraintsViolated : st,
                     t_solve);
     }
