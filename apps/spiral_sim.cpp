@@ -286,6 +286,15 @@ nlohmann::json run_ilqr(const Setup& s, io::OutputStage& out) {
   j["discretisation"] = to_string(method);
   j["terminal_weight"] = s.cfg.ilqr.terminal_weight;
   j["initialization"] = s.cfg.ilqr.initialization;
+  j["constraints_enabled"] = s.cfg.constraints.enabled;
+  j["outer_updates"] = ss.outer_updates;
+  j["max_constraint_violation"] = s.cfg.constraints.enabled
+                                      ? nlohmann::json(ss.max_constraint_violation)
+                                      : nlohmann::json(nullptr);
+  j["plan_min_tension_n"] =
+      s.cfg.constraints.enabled
+          ? nlohmann::json(s.cfg.constraints.min_tension - ss.constraint_max[0])
+          : nlohmann::json(nullptr);
   j["final_feedforward_norm"] =
       solver->num_iteration_stats() > 0
           ? solver->iteration(solver->num_iteration_stats() - 1).feedforward_norm
@@ -361,6 +370,15 @@ nlohmann::json run_mpc(const Setup& s, io::OutputStage& out) {
   j["discretisation"] = to_string(method);
   j["reference_shape"] = ms.reference_shape;
   j["workspace_bytes"] = mpc->workspace_bytes();
+  // [constraints]: the plans' largest violation and lowest rope tension (null when off; the
+  // flight's lowest tension is min_tension_n)
+  const bool constrained = s.cfg.constraints.enabled && st.replans > st.failed_replans;
+  j["constraints_enabled"] = s.cfg.constraints.enabled;
+  j["max_constraint_violation"] =
+      constrained ? nlohmann::json(st.plan_max_constraint_violation) : nlohmann::json(nullptr);
+  j["plan_min_tension_n"] =
+      constrained ? nlohmann::json(s.cfg.constraints.min_tension - st.plan_constraint_max[0])
+                  : nlohmann::json(nullptr);
   write_run(out, "mpc", f, j);
   return j;
 }

@@ -332,6 +332,7 @@ TEST(Faults, MpcReplanOutOfBudgetFliesTheLqrUntilOneConverges) {
   const HoverReference hover(Vector3(0.0, 0.0, 1.0));
   MpcOptions o;
   o.iterations = 2;
+  o.cold_start_iterations = 0;  // the first replan too: the 2-iteration budget under test
   o.accept_iteration_limit = false;
   auto mpc = f.make_mpc(hover, o);
   DiscretePlant<SlungLoadDiscrete> plant(f.model);
@@ -374,11 +375,17 @@ TEST(Faults, MpcReplanOutOfBudgetFliesTheLqrUntilOneConverges) {
   EXPECT_GE(nominal_after, after * 9 / 10);
   EXPECT_EQ(mpc->stats().fallback_steps, lqr_steps + (after - nominal_after));
   EXPECT_LT((plant.state() - f.tr.x).lpNorm<Eigen::Infinity>(), 1e-3);
-  // the same start with the default (the real-time iteration: one iteration, its iteration
-  // limit accepted) is nominal from the first call
+  // the same start with the defaults is nominal from the first call: the cold start
+  // (MpcOptions::cold_start_iterations) converges the first plan, and the next replan is the
+  // real-time iteration (one iteration, its iteration limit accepted)
   auto rti = f.make_mpc(hover);
   EXPECT_TRUE(nominal(rti->control(0.0, x0, f.tr.x, u)));
-  EXPECT_EQ(rti->stats().last_solve, IlqrStatus::kIterationLimit);
+  EXPECT_EQ(rti->stats().last_solve, IlqrStatus::kConverged);
+  EXPECT_GT(rti->stats().iterations_last, 2);
+  for (int k = 1; k <= 10; ++k)
+    EXPECT_TRUE(nominal(rti->control(k * kDt, x0, f.tr.x, u)));
+  EXPECT_EQ(rti->stats().replans, 2);
+  EXPECT_EQ(rti->stats().iterations_last, 1);
 }
 
 // ---- through the closed loop on the CVODE plant -------------------------------------------

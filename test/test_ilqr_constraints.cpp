@@ -15,7 +15,7 @@
 #include <cstdio>
 
 #include "slungload/model/discrete.hpp"
-#include "slungload/model/slung_load_constraints.hpp"
+#include "slungload/solvers/slung_load_constraints.hpp"
 #include "slungload/solvers/ilqr.hpp"
 #include "support/fixtures.hpp"
 

@@ -395,6 +395,7 @@ TEST(MpcSolverFailures, AReplanWhoseLineSearchRejectsEveryStepIsAFailedReplan) {
     MpcOptions o;
     o.horizon = 20;
     o.iterations = iterations;
+    o.cold_start_iterations = 0;  // the first replan too: the budget under test
     IlqrOptions il;
     il.max_line_search = 1;
     il.armijo = 0.9999999;

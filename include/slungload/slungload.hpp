@@ -19,6 +19,8 @@
 #include "slungload/solvers/dare.hpp"
 #include "slungload/solvers/box_qp.hpp"
 #include "slungload/solvers/ilqr_types.hpp"
+#include "slungload/solvers/constraints.hpp"
+#include "slungload/solvers/slung_load_constraints.hpp"
 #include "slungload/solvers/ilqr.hpp"
 
 // reference/: payload paths and the reference states built from them

@@ -77,7 +77,9 @@ nlohmann::json to_json(const RunRecord& r) {
           {"fallback_steps", r.fallback_steps},
           {"failed_steps", r.failed_steps},
           {"failed_replans", r.failed_replans},
-          {"replan_failure", r.replan_failure}};
+          {"replan_failure", r.replan_failure},
+          {"plan_max_constraint_violation", num(r.plan_max_constraint_violation)},
+          {"plan_min_tension_n", num(r.plan_min_tension_n)}};
 }
 
 RunRecord record_from_json(const nlohmann::json& j) {
@@ -100,6 +102,10 @@ RunRecord record_from_json(const nlohmann::json& j) {
     r.failed_steps = j.at("failed_steps").get<int>();
     r.failed_replans = j.at("failed_replans").get<long>();
     r.replan_failure = j.at("replan_failure").get<std::string>();
+    // absent in the records of campaigns before the constraints: NaN
+    if (j.contains("plan_max_constraint_violation"))
+      r.plan_max_constraint_violation = num_of(j.at("plan_max_constraint_violation"));
+    if (j.contains("plan_min_tension_n")) r.plan_min_tension_n = num_of(j.at("plan_min_tension_n"));
     return r;
   } catch (const nlohmann::json::exception& e) {
     throw std::runtime_error(std::string("malformed run record: ") + e.what());
@@ -255,6 +261,10 @@ RunRecord Campaign::fly_seed(int run, std::uint64_t seed, ControllerKind kind,
         if (!plan_) throw SetupError("ilqr: no plan (the campaign was set up without it)");
         PlanController<SlungLoadIlqr> pc(trim_.u);
         pc.arm(*plan_, 0.0, cfg_.dt, cfg_.ilqr.accept_iteration_limit);
+        if (cfg_.constraints.enabled) {
+          rec.plan_max_constraint_violation = plan_->stats().max_constraint_violation;
+          rec.plan_min_tension_n = cfg_.constraints.min_tension - plan_->stats().constraint_max[0];
+        }
         SensorNoiseDelay<const PlanController<SlungLoadIlqr>> c(pc, trim_.u, d.noise,
                                                                 d.delay_steps, noise_seed);
         res = fly_with(c);
@@ -267,6 +277,11 @@ RunRecord Campaign::fly_seed(int run, std::uint64_t seed, ControllerKind kind,
         res = fly_with(c);
         rec.failed_replans = mpc->stats().failed_replans;
         rec.replan_failure = counted.most_common();
+        if (cfg_.constraints.enabled && mpc->stats().replans > mpc->stats().failed_replans) {
+          rec.plan_max_constraint_violation = mpc->stats().plan_max_constraint_violation;
+          rec.plan_min_tension_n =
+              cfg_.constraints.min_tension - mpc->stats().plan_constraint_max[0];
+        }
         break;
       }
     }
@@ -495,7 +510,7 @@ std::string runs_csv(const nlohmann::json& manifest, const std::vector<RunRecord
         "quad1_mass_factor,quad2_mass_factor,quad1_inertia_factor,quad2_inertia_factor,"
         "k_thrust_factor,k_moment_factor,wind_x_m_s,wind_y_m_s,wind_speed_m_s,"
         "gust_amplitude_m_s,noise_scale,delay_steps,rotor_tau_s,offset_position_m,"
-        "offset_angle_max_deg\n";
+        "offset_angle_max_deg,plan_max_constraint_violation,plan_min_tension_n\n";
   char buf[64];
   const auto g = [&](double v) {
     std::snprintf(buf, sizeof buf, "%.9g", v);
@@ -516,7 +531,8 @@ std::string runs_csv(const nlohmann::json& manifest, const std::vector<RunRecord
        << ',' << g(d.wind.steady(1)) << ',' << g(d.wind_speed_m_s) << ','
        << g(d.gust_amplitude_m_s) << ',' << g(d.noise_scale) << ',' << d.delay_steps << ','
        << g(d.rotor_tau_s) << ',' << g(d.offset_position_m) << ','
-       << g(d.offset_angle_max_abs_rad / kDegToRad) << '\n';
+       << g(d.offset_angle_max_abs_rad / kDegToRad) << ',' << g(r.plan_max_constraint_violation)
+       << ',' << g(r.plan_min_tension_n) << '\n';
   }
   return os.str();
 }

@@ -21,6 +21,7 @@
 #include <cstdint>
 #include <functional>
 #include <map>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -78,6 +79,11 @@ struct RunRecord {
   int failed_steps = 0;
   long failed_replans = 0;           ///< MPC only
   std::string replan_failure;        ///< MPC: the most frequent failed-replan status, "status xN"
+  /// The plans' constraints ([constraints]; NaN when disabled or for the LQR): the largest
+  /// violation of a plan flown (MPC: over its accepted replans; iLQR: the offline plan) and
+  /// the lowest rope tension of a plan's knots
+  double plan_max_constraint_violation = std::numeric_limits<double>::quiet_NaN();
+  double plan_min_tension_n = std::numeric_limits<double>::quiet_NaN();
 };
 
 nlohmann::json to_json(const RunRecord& r);

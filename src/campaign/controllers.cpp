@@ -1,6 +1,7 @@
 #include "controllers.hpp"
 
 #include "slungload/control/ilqr_warm_start.hpp"
+#include "slungload/solvers/slung_load_constraints.hpp"
 
 namespace slungload::campaign {
 
@@ -8,7 +9,24 @@ namespace {
 DiscreteMethod method_of(const std::string& name) {
   return name == "rk4" ? DiscreteMethod::kRk4 : DiscreteMethod::kSemiImplicitEuler;
 }
+
+/// [constraints] onto a solver (nothing when disabled).
+template <class Solver>
+void add_configured_constraints(Solver& solver, const io::ExperimentConfig& c, const char* who) {
+  if (!c.constraints.enabled) return;
+  if (!add_slung_load_constraints(solver, constraint_spec(c)))
+    throw SetupError(std::string(who) + ": the solver refused the [constraints]");
+}
 }  // namespace
+
+SlungLoadConstraintSpec constraint_spec(const io::ExperimentConfig& c) {
+  SlungLoadConstraintSpec s;
+  s.min_tension = c.constraints.min_tension;
+  s.max_tilt = c.constraints.max_tilt_deg > 0.0 ? c.constraints.max_tilt_deg * kDegToRad
+                                                : std::numeric_limits<double>::infinity();
+  s.min_payload_altitude = c.constraints.min_payload_altitude;
+  return s;
+}
 
 trim::TrimResult solve_configured_trim(const io::ExperimentConfig& c) {
   trim::TrimRequest r;
@@ -60,6 +78,7 @@ std::unique_ptr<SlungLoadIlqr> solve_ilqr_plan(const io::ExperimentConfig& c,
       throw SetupError(std::string("ilqr: DARE for the terminal weight failed: ") + to_string(ds));
   }
   if (!solver->set_weights(Q, R, Qf)) throw SetupError("ilqr: invalid weights");
+  add_configured_constraints(*solver, c, "ilqr");
   bool warm = false;
   if (c.ilqr.initialization == "lqr") {
     auto lqr = std::make_unique<SlungLoadLqr>();
@@ -119,6 +138,7 @@ std::unique_ptr<SlungLoadMpc> make_mpc(const io::ExperimentConfig& c, const trim
   if (!mpc->set_reference(reference, t.x, t.u))
     throw SetupError("mpc: the trim is not finite (trim.x, trim.u)");
   mpc->set_fallback(fallback);
+  add_configured_constraints(mpc->solver(), c, "mpc");
   return mpc;
 }
 

@@ -8,6 +8,7 @@
 #include "config.hpp"
 #include "reference_factory.hpp"
 #include "slungload/control/ilqr_warm_start.hpp"
+#include "slungload/solvers/slung_load_constraints.hpp"
 #include "slungload/slungload.hpp"
 #include "slungload/trim/trim.hpp"
 
@@ -22,6 +23,9 @@ struct SetupError : std::runtime_error {
 using SlungLoadIlqr = Ilqr<SlungLoadDiscrete>;
 using SlungLoadMpc = Mpc<SlungLoadDiscrete>;
 
+/// The stage constraints of [constraints] (tilt in radians; off bounds infinite).
+SlungLoadConstraintSpec constraint_spec(const io::ExperimentConfig& c);
+
 /// The trim of the configured equilibrium ([trim]). Throws trim::TrimError.
 trim::TrimResult solve_configured_trim(const io::ExperimentConfig& c);
 
@@ -31,7 +35,8 @@ std::unique_ptr<SlungLoadLqr> make_lqr(const io::ExperimentConfig& c, const trim
 
 /// The offline iLQR plan of the configured reference from x0 over c.duration ([ilqr]:
 /// terminal weight, LQR warm start or trim start). Returns the solved solver; throws
-/// SetupError if the plan cannot be flown (arm() would refuse it). `progress` may be null;
+/// SetupError if the plan cannot be flown (arm() would refuse it). With [constraints]
+/// enabled the plan carries them (the augmented Lagrangian's outer updates). `progress` may be null;
 /// `warm_start` (may be null) receives the LQR warm start's result (initialization "lqr";
 /// ok false when it diverged and the solve started from the trim controls).
 std::unique_ptr<SlungLoadIlqr> solve_ilqr_plan(const io::ExperimentConfig& c,
@@ -42,8 +47,8 @@ std::unique_ptr<SlungLoadIlqr> solve_ilqr_plan(const io::ExperimentConfig& c,
                                                WarmStartResult* warm_start = nullptr);
 
 /// The MPC of [mpc] on the nominal model, with its terminal weight (P_inf of the DARE at the
-/// knot period), input bounds, the reference and `fallback` (may be null; must outlive it).
-/// Throws SetupError.
+/// knot period), input bounds, the reference, `fallback` (may be null; must outlive it) and
+/// the [constraints] when enabled. Throws SetupError.
 std::unique_ptr<SlungLoadMpc> make_mpc(const io::ExperimentConfig& c, const trim::TrimResult& t,
                                        const PayloadReference& reference,
                                        const SlungLoadLqr* fallback);

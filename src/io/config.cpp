@@ -130,7 +130,7 @@ void require_one_of(const std::string& value, const char* const (&allowed)[N],
 ExperimentConfig from_table(const toml::table& root, const std::filesystem::path& base_dir) {
   ExperimentConfig c;
   check_keys(root, "", {"duration", "dt", "params", "weights", "reference", "trajectory",
-                        "figure8", "trim", "plant", "ilqr", "mpc"});
+                        "figure8", "trim", "plant", "ilqr", "mpc", "constraints"});
   read(root, "", "duration", c.duration);
   read(root, "", "dt", c.dt);
   if (const auto* t = sub(root, "", "params")) {
@@ -241,6 +241,14 @@ ExperimentConfig from_table(const toml::table& root, const std::filesystem::path
     read(*t, p, "disturbance_max_force", c.mpc.disturbance_max_force);
     read(*t, p, "disturbance_delay_steps", c.mpc.disturbance_delay_steps);
     read(*t, p, "disturbance_rotor_time_constant", c.mpc.disturbance_rotor_time_constant);
+  }
+  if (const auto* t = sub(root, "", "constraints")) {
+    const std::string p = "constraints.";
+    check_keys(*t, p, {"enabled", "min_tension", "max_tilt_deg", "min_payload_altitude"});
+    read(*t, p, "enabled", c.constraints.enabled);
+    read(*t, p, "min_tension", c.constraints.min_tension);
+    read(*t, p, "max_tilt_deg", c.constraints.max_tilt_deg);
+    read(*t, p, "min_payload_altitude", c.constraints.min_payload_altitude);
   }
   validate(c);
   return c;
@@ -593,6 +601,14 @@ void validate(const ExperimentConfig& c) {
   require_one_of(c.ilqr.discretisation, kDiscretisations, "ilqr.discretisation");
   require_one_of(c.ilqr.terminal_weight, kTerminalWeights, "ilqr.terminal_weight");
   require_one_of(c.ilqr.initialization, kIlqrInitializations, "ilqr.initialization");
+  require(std::isfinite(c.constraints.min_tension) && c.constraints.min_tension >= 0.0 &&
+              c.constraints.min_tension <= 100.0,
+          "constraints.min_tension", "must be in [0, 100] N");
+  require(c.constraints.max_tilt_deg >= 0.0 && c.constraints.max_tilt_deg < 90.0,
+          "constraints.max_tilt_deg", "must be in [0, 90) deg (0: off)");
+  require(!std::isnan(c.constraints.min_payload_altitude) &&
+              c.constraints.min_payload_altitude < std::numeric_limits<double>::infinity(),
+          "constraints.min_payload_altitude", "must be a number below +inf (-inf: off)");
   require(c.mpc.horizon >= 1 && c.mpc.horizon <= 100000, "mpc.horizon", "must be in [1, 100000]");
   require(std::isfinite(c.mpc.knot_dt) && c.mpc.knot_dt > 0.0 && c.mpc.knot_dt <= 1.0,
           "mpc.knot_dt", "must be in (0, 1] s");
@@ -681,6 +697,13 @@ nlohmann::json to_json(const ExperimentConfig& c) {
               {"disturbance_max_force", c.mpc.disturbance_max_force},
               {"disturbance_delay_steps", c.mpc.disturbance_delay_steps},
               {"disturbance_rotor_time_constant", c.mpc.disturbance_rotor_time_constant}};
+  j["constraints"] = {{"enabled", c.constraints.enabled},
+                      {"min_tension", c.constraints.min_tension},
+                      {"max_tilt_deg", c.constraints.max_tilt_deg},
+                      {"min_payload_altitude",
+                       std::isfinite(c.constraints.min_payload_altitude)
+                           ? nlohmann::json(c.constraints.min_payload_altitude)
+                           : nlohmann::json("-inf")}};
   j["duration_s"] = c.duration;
   j["dt_s"] = c.dt;
   return j;

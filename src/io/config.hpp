@@ -4,6 +4,7 @@
 // (documented per key); everything else SI. Unknown keys, wrong types, integers that do not
 // fit in int and unknown values of the string keys are errors that name the key.
 #include <array>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -68,6 +69,18 @@ struct MpcSettings {
   double disturbance_rotor_time_constant = 0.0;  ///< [s] its assumed rotor lag
 };
 
+/// [constraints]: the stage constraints of the planning controllers (the MPC and the offline
+/// iLQR; slung_load_constraints.hpp). The LQR has none.
+struct ConstraintSettings {
+  bool enabled = true;
+  /// [N] lowest rope tension of every knot (README "Taut ropes": why 0.4 N), >= 0
+  double min_tension = 0.4;
+  /// [deg] largest quadrotor tilt, in (0, 90); 0: off
+  double max_tilt_deg = 0.0;
+  /// [m] lowest payload altitude; -inf: off
+  double min_payload_altitude = -std::numeric_limits<double>::infinity();
+};
+
 /// Which payload reference the experiment tracks.
 struct ReferenceSettings {
   std::string kind = "spiral";  ///< "spiral" | "hover" | "figure8" | "csv"
@@ -102,6 +115,7 @@ struct ExperimentConfig {
   PlantSettings plant;
   IlqrSettings ilqr;
   MpcSettings mpc;
+  ConstraintSettings constraints;
   double duration = 40.0;  ///< [s]
   double dt = 1e-3;        ///< control period [s]
 };

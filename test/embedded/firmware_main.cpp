@@ -85,6 +85,7 @@ int main() {
     platform_print_u64(key(name, "fallback_steps"), static_cast<unsigned long long>(r.fallback_steps));
     platform_print_u64(key(name, "replan_instructions_max"), r.replan_instructions_max);
     platform_print_u64(key(name, "diverged"), r.diverged ? 1u : 0u);
+    platform_print_kv(key(name, "max_constraint_violation"), r.max_constraint_violation);
     if (r.replans > 0)
       platform_print_u64(key(name, "replan_instructions_mean"),
                          r.replan_instructions_total / static_cast<unsigned long long>(r.replans));

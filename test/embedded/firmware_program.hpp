@@ -24,6 +24,7 @@
 #include "slungload/model/hover.hpp"
 #include "slungload/model/model.hpp"
 #include "slungload/control/mpc.hpp"
+#include "slungload/solvers/slung_load_constraints.hpp"
 #include "slungload/reference/reference.hpp"
 #include "slungload/reference/reference_paths.hpp"
 #include "slungload/control/lqr.hpp"
@@ -79,6 +80,9 @@ struct FlightResult {
   unsigned long long replan_instructions_max = 0;  ///< of the counter given to fly()
   unsigned long long replan_instructions_total = 0;
   bool diverged = false;        ///< non-finite state or error > kDivergedError
+  /// the plans' rope-tension constraint (T >= kMinTension): the largest violation of a plan
+  /// flown [N] (0: every knot of every plan taut to the floor)
+  double max_constraint_violation = 0.0;
 };
 
 /// The program in scalar S. Large (the MPC's whole workspace is inside): a firmware makes it
@@ -109,6 +113,8 @@ class Program {
           fallback_.set_input_bounds(lo, hi) &&
           fallback_.set_measurement_check(slung_load_measurement_check<S>());
     mpc_.set_fallback(&fallback_);
+    // the rope-tension floor of the host's MPC ([constraints] min_tension, the same default)
+    ok_ = ok_ && add_slung_load_constraints(mpc_.solver(), SlungLoadConstraintSpec{});
   }
 
   Program(const Program&) = delete;  // the MPC points at this object's references
@@ -216,6 +222,7 @@ class Program {
     const MpcStats& st = mpc_.stats();
     r.replans = st.replans;
     r.failed_replans = st.failed_replans;
+    r.max_constraint_violation = st.plan_max_constraint_violation;
     r.fallback_steps = st.fallback_steps;
     return r;
   }
@@ -228,6 +235,9 @@ class Program {
     o.control_dt = kControlDt;
     o.iterations = 1;
     o.deadline = kReplanPeriod;
+    // no cold start: every replan, the first included, is one real-time iteration inside
+    // the replan budget (a 20-iteration first solve would take ~20 budgets)
+    o.cold_start_iterations = 0;
     return o;
   }
 

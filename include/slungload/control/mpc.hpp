@@ -43,6 +43,14 @@
 //     next replan instant replans, and until then the plan's law is flown again.
 //   - a replan that misses `deadline` is still flown (the command is computed after the
 //     replan in any case); it is counted in deadline_misses for the caller to act on.
+// Stage constraints (add_constraint, solvers/constraints.hpp): the augmented Lagrangian of
+// ilqr.hpp with one multiplier update per replan, after its iterations (a real-time
+// iteration of the outer loop as of the inner). The multipliers and penalties move with the
+// plan (shifted by the same s knots as the controls, linear between knots, the last knot's
+// past the end) and are cleared after a failed replan and by reset(); a plan ending with a
+// constraint still violated (kConstraintsViolated) is flown as a plan at its iteration limit
+// is. stats() keeps the largest violation and each constraint's largest c over the plans
+// flown.
 // Periodic coordinates: the measurement's angles (MeasurementCheck::periodic) are moved by
 // 2 pi n onto the branch of the plan at t (the trim before any plan) before any use (observer,
 // replan, feedback), so an estimator that reports yaw wrapped to (-pi, pi] or [0, 2 pi) is
@@ -125,6 +133,20 @@ struct MpcOptions {
   /// or kQuasiStatic, the relative equilibrium of the path's acceleration at every knot
   /// (models with params(), for the gravity; valid() is false otherwise).
   ReferenceShape reference_shape = ReferenceShape::kTrim;
+  /// Stage constraints (add_constraint): the augmented Lagrangian's penalty rho of a fresh
+  /// knot and its cap (rho grows x10 per replan on a row still violated, up to the cap). A
+  /// real-time iteration cannot afford the offline solve's growth to 1e6: the replan's
+  /// Q-function becomes stiff and the rollouts of a stale plan diverge (a replay of seed 1's
+  /// run 163 failed every replan from 3.9 s with the cap at 1e6). Chosen on seed 1's slack
+  /// runs (README "Taut ropes").
+  double constraint_penalty = 10.0;
+  double constraint_penalty_max = 1000.0;
+  /// The cold start: the first replan (no plan yet, or after reset()) runs up to this many
+  /// iterations and `cold_start_updates` multiplier updates, so the first plan flown is
+  /// converged rather than one real-time iteration from the trim controls (a flight stack
+  /// runs it before it hands over to the MPC). 0: as every replan.
+  int cold_start_iterations = 20;
+  int cold_start_updates = 5;
 };
 
 namespace detail {
@@ -163,6 +185,13 @@ struct MpcStats {
   IlqrStatus last_solve = IlqrStatus::kNotSolved;
   std::int64_t rejected_measurements = 0;  ///< calls whose measurement the check rejected
   MeasurementVerdict last_rejected{};      ///< the verdict of the last rejected measurement
+  // stage constraints (add_constraint; all 0 without): over the accepted plans
+  double plan_max_constraint_violation = 0.0;  ///< largest max_t c of a plan flown
+  /// per constraint function: the largest max_t c of a plan flown (the tension constraint's:
+  /// T_min - the lowest tension of any plan); -inf before the first plan
+  double plan_constraint_max[kMaxStageConstraints] = {
+      -std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity(),
+      -std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity()};
 };
 
 template <class Model, class Clock = std::chrono::steady_clock, class Storage = DynamicStorage>
@@ -190,11 +219,19 @@ class Mpc {
         solver_(model, clamp_horizon(options.horizon)),
         observer_(make_observer(model, options)) {
     IlqrOptions o = ilqr;
-    o.max_iterations = options.iterations;
+    // the iteration log sized for the cold start (set_budget switches without allocating)
+    o.max_iterations = std::max(options.iterations, options.cold_start_iterations);
     o.refresh_gains = false;
     o.unconstrained_warmup = 0;
+    o.constraints.max_outer_updates = 1;  // one multiplier update per replan (the top)
+    o.constraints.penalty_init = options.constraint_penalty;
+    o.constraints.penalty_max = options.constraint_penalty_max;
     check_ = DefaultMeasurementCheck<Model, Model::kStates, Scalar>::make();
-    valid_ = solver_.set_options(o) && options.horizon >= 1 &&
+    valid_ = solver_.set_options(o) && solver_.set_budget(options.iterations, 1) &&
+             options.cold_start_iterations >= 0 && options.cold_start_updates >= 1 &&
+             options.constraint_penalty > 0.0 &&
+             options.constraint_penalty_max >= options.constraint_penalty &&
+             options.horizon >= 1 &&
              (kMaxKnots == 0 || options.horizon <= kMaxKnots) && options.iterations >= 1 &&
              options.replan_period > 0.0 && options.control_dt > 0.0 &&
              std::isfinite(options.max_cost) && model.dt() > 0.0;
@@ -228,6 +265,11 @@ class Mpc {
   bool set_input_bounds(const InputVec& lo, const InputVec& hi) {
     return solver_.set_input_bounds(lo, hi);
   }
+  /// A stage constraint c(x, u) <= 0 on every knot of every replan (solvers/constraints.hpp;
+  /// for the slung load: add_slung_load_constraints of slung_load_constraints.hpp on
+  /// solver()). The multipliers are warm-started: shifted with the plan, updated once per
+  /// replan (see the top). Returns false when the solver refuses it.
+  bool add_constraint(const typename Solver::Constraint& c) { return solver_.add_constraint(c); }
   /// The payload reference (must outlive the MPC), sampled from t_start, and the trim the
   /// reference states are built from (u_trim: input reference and initial warm start).
   /// Returns false and changes nothing when x_trim, u_trim or t_start is not finite (every
@@ -267,6 +309,7 @@ class Mpc {
     calls_since_replan_ = 0;
     stats_ = MpcStats{};
     solver_.set_controls(u_trim_);
+    solver_.reset_multipliers();
     if constexpr (kCanEstimateDisturbance) {
       observer_.reset();
       solver_.mutable_model().clear_external_forces();
@@ -403,6 +446,7 @@ class Mpc {
         solver_.set_control(i, warm_u_);
       }
       if (options_.feedback_warm_start) feedback_warm_start(x, shift);
+      solver_.shift_constraint_state(shift);  // the multipliers move with the plan
     } else {
       solver_.set_controls(u_trim_);
     }
@@ -411,7 +455,10 @@ class Mpc {
                                                t - t_start_, h_, options_.reference_shape,
                                                gravity_);
     // 3. iterations
+    const bool cold = !have_plan_ && options_.cold_start_iterations > 0;
+    if (cold) solver_.set_budget(options_.cold_start_iterations, options_.cold_start_updates);
     const IlqrStatus st = ref_ok ? solver_.solve(x) : IlqrStatus::kNonFinite;
+    if (cold) solver_.set_budget(options_.iterations, 1);
     stats_.last_solve = st;
     stats_.iterations_last = solver_.stats().iterations;
     stats_.iterations_total += solver_.stats().iterations;
@@ -431,9 +478,18 @@ class Mpc {
       have_plan_ = true;
       plan_fresh_ = true;
       if (st == IlqrStatus::kConverged) ++stats_.converged_replans;
+      if (solver_.num_constraints() > 0) {
+        const IlqrSolveStats& ss = solver_.stats();
+        stats_.plan_max_constraint_violation =
+            std::max(stats_.plan_max_constraint_violation, ss.max_constraint_violation);
+        for (int j = 0; j < solver_.num_constraints(); ++j)
+          stats_.plan_constraint_max[j] =
+              std::max(stats_.plan_constraint_max[j], ss.constraint_max[j]);
+      }
     } else {
       ++stats_.failed_replans;
       plan_fresh_ = false;
+      solver_.reset_multipliers();  // a failed solve's multipliers are no warm start
     }
     const double dt = std::chrono::duration<double>(Clock::now() - c0).count();
     stats_.replan_time_last_s = dt;

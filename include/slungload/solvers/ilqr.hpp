@@ -258,6 +258,15 @@ class Ilqr {
     return true;
   }
   const IlqrOptions& options() const { return options_; }
+  /// Changes only the iteration budget and the multiplier updates of the next solves (no
+  /// storage is touched: nothing allocates; iterations past the log's size are counted, not
+  /// logged). The MPC's cold start uses it. Returns false for a budget set_options refuses.
+  bool set_budget(int max_iterations, int max_outer_updates) noexcept {
+    if (max_iterations < 0 || max_outer_updates < 1) return false;
+    options_.max_iterations = max_iterations;
+    options_.constraints.max_outer_updates = max_outer_updates;
+    return true;
+  }
 
   /// Weights Q, Qf (n x n) and R (m x m). Returns false unless all are finite and symmetric and
   /// R is positive definite (Q, Qf >= 0 is the caller's responsibility). Diagonal weights (as
@@ -566,6 +575,7 @@ class Ilqr {
       const std::size_t i = idx(t);
       for (int r = 0; r < constraint_rows_; ++r) {
         const Scalar c = c_[i](r);
+        if (!std::isfinite(c)) continue;  // no rollout reached it (the solve reports it)
         lambda_[i](r) = std::min(std::max(Scalar(0), lambda_[i](r) + rho_[i](r) * c), lam_max);
         if (c > tol) rho_[i](r) = std::min(rho_[i](r) * factor, rho_max);
       }
@@ -900,16 +910,21 @@ typename Ilqr<Model, Storage, Clock>::BackwardResult Ilqr<Model, Storage, Clock>
     }
     // augmented Lagrangian (constraints.hpp): the gradient max(0, lambda + rho c) dc into
     // lx, lu; the Gauss-Newton Hessian below, once the Q-function exists
+    // (c of the trajectory is the rollout's, c_; the Jacobian is evaluated only at a knot with
+    // an active row: most knots of a plan far from its bounds need none)
     int active_rows = 0;
     if (constraint_rows_ > 0) {
-      evaluate_constraints(t, x_[i], u_[i], true, cw_);
       for (int row = 0; row < constraint_rows_; ++row) {
-        const Scalar w = lambda_[i](row) + rho_[i](row) * cw_.c(row);
+        const Scalar w = lambda_[i](row) + rho_[i](row) * c_[i](row);
         al_w_(row) = w > Scalar(0) ? w : Scalar(0);
-        if (w > Scalar(0)) {
-          lx_.noalias() += w * cw_.cx.row(row).transpose();
-          lu_.noalias() += w * cw_.cu.row(row).transpose();
-          ++active_rows;
+        if (w > Scalar(0)) ++active_rows;
+      }
+      if (active_rows > 0) {
+        evaluate_constraints(t, x_[i], u_[i], true, cw_);
+        for (int row = 0; row < constraint_rows_; ++row) {
+          if (!(al_w_(row) > Scalar(0))) continue;
+          lx_.noalias() += al_w_(row) * cw_.cx.row(row).transpose();
+          lu_.noalias() += al_w_(row) * cw_.cu.row(row).transpose();
         }
       }
     }
