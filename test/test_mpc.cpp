@@ -103,6 +103,65 @@ TEST(Mpc, TracksTheSpiralBetterThanTheLqr) {
   EXPECT_GT(m.min_tension_n, 0.0);
 }
 
+// A constraint a flight stack adds itself (solvers/constraints.hpp; the README's example):
+// a ceiling z_P <= z_max on the payload, c = z_P - z_max with its Jacobian. Asked to climb
+// 0.5 m to a hover above the ceiling, the MPC without it climbs past the ceiling; with it the
+// flight stays under the ceiling (within 1 cm: the constraint binds the plan's knots, the
+// feedback between them) and holds the payload just below it.
+void ceiling_rows(const StageConstraint<SlungLoadDiscrete>& self, const SlungLoadDiscrete&,
+                  int /*knot*/, const VectorX& x, const VectorU& /*u*/, bool jacobian, int row0,
+                  StageConstraint<SlungLoadDiscrete>::Rows& out) {
+  out.c(row0) = x(x_pos(qi::kZP)) - self.param[0];
+  if (jacobian) {
+    out.cx.row(row0).setZero();
+    out.cu.row(row0).setZero();
+    out.cx(row0, x_pos(qi::kZP)) = 1.0;
+  }
+}
+
+TEST(Mpc, AUserConstraintKeepsThePayloadUnderACeiling) {
+  Fixture f;
+  const HoverReference above(Vector3(0.0, 0.0, 1.5));
+  const double z_max = 1.25;
+  double z_top[2] = {0.0, 0.0};
+  for (int with : {0, 1}) {
+    MpcOptions o;
+    o.horizon = 50;
+    auto mpc = f.make_mpc(above, o);
+    if (with == 1) {
+      StageConstraint<SlungLoadDiscrete> ceiling;
+      ceiling.evaluate = &ceiling_rows;
+      ceiling.rows = 1;
+      ceiling.param[0] = z_max;
+      ceiling.name = "payload_ceiling";
+      ASSERT_TRUE(mpc->add_constraint(ceiling));
+    }
+    DiscretePlant<SlungLoadDiscrete> plant(f.plant_model);
+    ASSERT_TRUE(plant.reset(0.0, f.tr.x).ok());
+    VectorU u;
+    for (int k = 0; k < 3000; ++k) {
+      const double t = k * 1e-3;
+      mpc->control(t, plant.state(), f.tr.x, u);
+      ASSERT_TRUE(plant.advance(u, 1e-3).ok()) << t;
+      z_top[with] = std::max(z_top[with], plant.state()(x_pos(qi::kZP)));
+    }
+    EXPECT_EQ(mpc->stats().failed_replans, 0) << with;
+    if (with == 1) {
+      // a real-time iteration's plan is one multiplier update from its predecessor: its far
+      // knots may still cross the ceiling (measured 0.084 m; the free plan's: 0.25 m), the
+      // near ones, which the flight follows, do not
+      std::printf("[ info ] largest violation of a plan flown: %.4f m\n",
+                  mpc->stats().plan_max_constraint_violation);
+      EXPECT_LE(mpc->stats().plan_max_constraint_violation, 0.15);
+      EXPECT_GT(plant.state()(x_pos(qi::kZP)), z_max - 0.05);  // held just below it
+    }
+  }
+  std::printf("[ info ] highest payload altitude: %.4f m free, %.4f m under the %.2f m ceiling\n",
+              z_top[0], z_top[1], z_max);
+  EXPECT_GT(z_top[0], 1.4);
+  EXPECT_LE(z_top[1], z_max + 0.01);
+}
+
 TEST(Mpc, TheQuasiStaticReferenceTracksTheFigureEightCloserThanTheTrimReference) {
   // The figure-eight of the campaign (5 m/s, 8 m/s^2 peaks, across the rope plane). With the
   // trim's angles as the reference the cost pulls the quadrotors and ropes back to hover
