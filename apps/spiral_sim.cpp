@@ -422,6 +422,7 @@ int main(int argc, char** argv) {
   Setup s;
   try {
     s = make_setup(o.config_path, o.duration, o.dt, o.reference, o.offset_spec, o.state_spec);
+    if (o.no_constraints) s.cfg.constraints.enabled = false;
   } catch (const io::ConfigError& e) {
     std::cerr << "spiral_sim: " << e.what() << "\n";
     return 2;

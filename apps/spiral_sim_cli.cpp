@@ -96,6 +96,9 @@ int parse_spiral_sim_cli(int argc, const char* const* argv, SpiralSimOptions& o,
                "leave every wall-clock-dependent value (wall and solve times, step and replan "
                "times, peak memory, the iteration log's times) out of the written files, so "
                "that two runs write identical files");
+  app.add_flag("--no-constraints", o.no_constraints,
+               "plan without the [constraints] (rope tension, tilt, altitude): only the "
+               "rotor-speed box, as before the constraints existed");
   app.add_option("--initial-offset", o.offset_spec,
                  "offset added to the trim initial state, e.g. zP=-0.1,beta1=0.05 (SI units)");
   app.add_option("--initial-state", o.state_spec,

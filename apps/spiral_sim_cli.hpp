@@ -20,6 +20,7 @@ struct SpiralSimOptions {
   double dt = -1.0;                 ///< <= 0: the config's
   bool keep_going = false;
   bool no_timing = false;           ///< --no-timing: no wall-clock values in the files
+  bool no_constraints = false;      ///< --no-constraints: [constraints] enabled = false
 };
 
 /// Parses argv into `o`. Returns -1 when the program should go on; otherwise the exit status

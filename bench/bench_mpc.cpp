@@ -8,6 +8,10 @@
 // (manual time) is the replan call alone. Counters: replan median / p99 / max [us] over the
 // run, iterations per replan, the MPC's whole workspace and the solver's bytes per knot.
 // Target (issue 8): median <= 1 ms, p99 <= 1.5 ms on one core.
+// BM_MpcReplanConstrained: the same with the rope-tension floor of [constraints] (0.4 N,
+// slung_load_constraints.hpp; issue 20's target: <= 1.3x the unconstrained replan). Both
+// without the cold start (MpcOptions::cold_start_iterations = 0): every replan measured is
+// one real-time iteration.
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
@@ -20,6 +24,7 @@
 #include "slungload/model/hover.hpp"
 #include "slungload/control/lqr.hpp"
 #include "slungload/control/mpc.hpp"
+#include "slungload/solvers/slung_load_constraints.hpp"
 #include "slungload/reference/reference.hpp"
 #include "slungload/control/weights.hpp"
 
@@ -27,7 +32,7 @@ namespace {
 using namespace slungload;
 using Clock = std::chrono::steady_clock;
 
-void BM_MpcReplan(benchmark::State& st) {
+void replan_benchmark(benchmark::State& st, bool constrained) {
   const Params p;
   const HoverTrim tr = symmetric_hover_trim(p);
   const SlungLoadDiscrete plant_model(p, 1e-3), knot_model(p, 0.01);
@@ -41,7 +46,12 @@ void BM_MpcReplan(benchmark::State& st) {
   Qf = (0.5 * (Qf + Qf.transpose())).eval();
   MpcOptions o;
   o.horizon = static_cast<int>(st.range(0));
+  o.cold_start_iterations = 0;
   auto mpc = std::make_unique<Mpc<SlungLoadDiscrete>>(knot_model, o);
+  if (constrained && !add_slung_load_constraints(mpc->solver(), SlungLoadConstraintSpec{})) {
+    st.SkipWithError("constraints refused");
+    return;
+  }
   const TrackingWeights w;
   mpc->set_weights(state_weight_matrix(w), input_weight_matrix(w), Qf);
   mpc->set_input_bounds(VectorU::Constant(p.rotor_speed_min), VectorU::Constant(p.rotor_speed_max));
@@ -85,7 +95,10 @@ void BM_MpcReplan(benchmark::State& st) {
   st.counters["bytes_per_knot"] =
       static_cast<double>(Ilqr<SlungLoadDiscrete>::bytes_per_knot() + mpc->solver().cache_bytes_per_knot());
 }
+void BM_MpcReplan(benchmark::State& st) { replan_benchmark(st, false); }
+void BM_MpcReplanConstrained(benchmark::State& st) { replan_benchmark(st, true); }
 // 400 replans = the first 4 s of the spiral
+BENCHMARK(BM_MpcReplanConstrained)->Arg(100)->Iterations(400)->UseManualTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_MpcReplan)->Arg(100)->Iterations(400)->UseManualTime()->Unit(benchmark::kMicrosecond);
 
 }  // namespace

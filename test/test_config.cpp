@@ -297,6 +297,40 @@ TEST(ConfigMpcKeys, BadValuesNameTheKey) {
   }
 }
 
+TEST(ConfigConstraints, AreReadAndBadValuesNameTheKey) {
+  const ExperimentConfig c = slungload::io::parse_config(
+      "[constraints]\nenabled = true\nmin_tension = 0.7\nmax_tilt_deg = 40.0\n"
+      "min_payload_altitude = 0.2\nmax_rope_beta_deg = 70.0\n");
+  EXPECT_TRUE(c.constraints.enabled);
+  EXPECT_EQ(c.constraints.min_tension, 0.7);
+  EXPECT_EQ(c.constraints.max_tilt_deg, 40.0);
+  EXPECT_EQ(c.constraints.min_payload_altitude, 0.2);
+  EXPECT_EQ(c.constraints.max_rope_beta_deg, 70.0);
+  EXPECT_EQ(to_json(c).at("constraints").at("min_tension").get<double>(), 0.7);
+  EXPECT_EQ(slungload::io::parse_config("[constraints]\nmin_payload_altitude = -inf\n")
+                .constraints.min_payload_altitude,
+            -std::numeric_limits<double>::infinity());
+  for (const char* v : {"-0.1", "nan", "inf", "1e3"}) {
+    const std::string e = load_error(std::string("[constraints]\nmin_tension = ") + v + "\n");
+    EXPECT_TRUE(contains(e, "constraints.min_tension:")) << v << ": " << e;
+  }
+  for (const char* v : {"-1.0", "90.0", "nan"}) {
+    std::string e = load_error(std::string("[constraints]\nmax_tilt_deg = ") + v + "\n");
+    EXPECT_TRUE(contains(e, "constraints.max_tilt_deg:")) << v << ": " << e;
+    e = load_error(std::string("[constraints]\nmax_rope_beta_deg = ") + v + "\n");
+    EXPECT_TRUE(contains(e, "constraints.max_rope_beta_deg:")) << v << ": " << e;
+  }
+  for (const char* v : {"nan", "inf"}) {
+    const std::string e =
+        load_error(std::string("[constraints]\nmin_payload_altitude = ") + v + "\n");
+    EXPECT_TRUE(contains(e, "constraints.min_payload_altitude:")) << v << ": " << e;
+  }
+  std::string e = load_error("[constraints]\nenabled = 1\n");
+  EXPECT_TRUE(contains(e, "constraints.enabled")) << e;
+  e = load_error("[constraints]\nmin_tensoin = 0.4\n");
+  EXPECT_TRUE(contains(e, "min_tensoin")) << e;
+}
+
 TEST(ConfigNewKeys, Figure8ValuesAreChecked) {
   for (const char* key : {"peak_speed", "peak_acceleration"})
     for (const char* v : {"0.0", "-1.0", "nan", "inf"}) {

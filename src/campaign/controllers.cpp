@@ -25,6 +25,9 @@ SlungLoadConstraintSpec constraint_spec(const io::ExperimentConfig& c) {
   s.max_tilt = c.constraints.max_tilt_deg > 0.0 ? c.constraints.max_tilt_deg * kDegToRad
                                                 : std::numeric_limits<double>::infinity();
   s.min_payload_altitude = c.constraints.min_payload_altitude;
+  s.max_rope_beta = c.constraints.max_rope_beta_deg > 0.0
+                        ? c.constraints.max_rope_beta_deg * kDegToRad
+                        : std::numeric_limits<double>::infinity();
   return s;
 }
 

@@ -244,11 +244,13 @@ ExperimentConfig from_table(const toml::table& root, const std::filesystem::path
   }
   if (const auto* t = sub(root, "", "constraints")) {
     const std::string p = "constraints.";
-    check_keys(*t, p, {"enabled", "min_tension", "max_tilt_deg", "min_payload_altitude"});
+    check_keys(*t, p, {"enabled", "min_tension", "max_tilt_deg", "min_payload_altitude",
+                       "max_rope_beta_deg"});
     read(*t, p, "enabled", c.constraints.enabled);
     read(*t, p, "min_tension", c.constraints.min_tension);
     read(*t, p, "max_tilt_deg", c.constraints.max_tilt_deg);
     read(*t, p, "min_payload_altitude", c.constraints.min_payload_altitude);
+    read(*t, p, "max_rope_beta_deg", c.constraints.max_rope_beta_deg);
   }
   validate(c);
   return c;
@@ -606,6 +608,8 @@ void validate(const ExperimentConfig& c) {
           "constraints.min_tension", "must be in [0, 100] N");
   require(c.constraints.max_tilt_deg >= 0.0 && c.constraints.max_tilt_deg < 90.0,
           "constraints.max_tilt_deg", "must be in [0, 90) deg (0: off)");
+  require(c.constraints.max_rope_beta_deg >= 0.0 && c.constraints.max_rope_beta_deg < 90.0,
+          "constraints.max_rope_beta_deg", "must be in [0, 90) deg (0: off)");
   require(!std::isnan(c.constraints.min_payload_altitude) &&
               c.constraints.min_payload_altitude < std::numeric_limits<double>::infinity(),
           "constraints.min_payload_altitude", "must be a number below +inf (-inf: off)");
@@ -700,6 +704,7 @@ nlohmann::json to_json(const ExperimentConfig& c) {
   j["constraints"] = {{"enabled", c.constraints.enabled},
                       {"min_tension", c.constraints.min_tension},
                       {"max_tilt_deg", c.constraints.max_tilt_deg},
+                      {"max_rope_beta_deg", c.constraints.max_rope_beta_deg},
                       {"min_payload_altitude",
                        std::isfinite(c.constraints.min_payload_altitude)
                            ? nlohmann::json(c.constraints.min_payload_altitude)

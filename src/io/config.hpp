@@ -70,15 +70,19 @@ struct MpcSettings {
 };
 
 /// [constraints]: the stage constraints of the planning controllers (the MPC and the offline
-/// iLQR; slung_load_constraints.hpp). The LQR has none.
+/// iLQR; slung_load_constraints.hpp). The LQR has none. Off by default: in the figure-eight
+/// campaigns the constrained MPC succeeded less often than the unconstrained one (held-out
+/// seed 3: 386/400 against 390/400; docs/constraints.md says why).
 struct ConstraintSettings {
-  bool enabled = true;
+  bool enabled = false;
   /// [N] lowest rope tension of every knot (README "Taut ropes": why 0.4 N), >= 0
   double min_tension = 0.4;
   /// [deg] largest quadrotor tilt, in (0, 90); 0: off
   double max_tilt_deg = 0.0;
   /// [m] lowest payload altitude; -inf: off
   double min_payload_altitude = -std::numeric_limits<double>::infinity();
+  /// [deg] largest |beta| of either rope, in (0, 90); 0: off
+  double max_rope_beta_deg = 0.0;
 };
 
 /// Which payload reference the experiment tracks.

@@ -66,9 +66,11 @@
 // StaticStorage<K> holds every array inside the object (no heap at all, horizons up to K).
 // solve() performs no heap allocation, throws nothing and does no I/O. Per knot: x, x_trial,
 // xref (n each), u, u_trial, uref, k (m each), K (m x n): bytes_per_knot() =
-// sizeof(S) (3n + 4m + mn) = 2544 B in double (1272 B in float) for n = 26, m = 8; plus, with
-// cache_linearization, cache_bytes_per_knot(): the model's LinearizationCache (2912 B in double
-// for the semi-implicit Euler slung load) or A and B (8 n (n + m) = 7072 B in double).
+// sizeof(S) (3n + 4m + mn) = 2544 B in double (1272 B in float) for n = 26, m = 8; plus the
+// stage constraints' c, c_trial, lambda, rho (4 kMaxConstraintRows sizeof(S) = 256 B in
+// double, held whether or not a constraint is added); plus, with cache_linearization,
+// cache_bytes_per_knot(): the model's LinearizationCache (2912 B in double for the
+// semi-implicit Euler slung load) or A and B (8 n (n + m) = 7072 B in double).
 #include <algorithm>
 #include <chrono>
 #include <cmath>

@@ -9,6 +9,10 @@
 //   quadrotor tilt c_k = cos(tilt_max) - cos(phi_k) cos(theta_k),  k = 1, 2   (2 rows)
 //       the angle between body z and world z is acos(R_33) with R = Rz Ry Rx, R_33 = c_phi c_theta
 //   payload floor  c = z_min - z_P                                             (1 row)
+//   rope angle     c_k = beta_k^2 - beta_max^2,                      k = 1, 2   (2 rows)
+//       |beta_k| <= beta_max < pi/2 keeps the rope away from the coordinate singularity of
+//       beta = +-pi/2 (the rope horizontal in its plane): a plan that raises a tension by
+//       spreading the quadrotors apart moves beta towards it
 // and the set of them a flight stack switches on (SlungLoadConstraintSpec).
 #include <cmath>
 #include <limits>
@@ -31,6 +35,8 @@ struct SlungLoadConstraintSpec {
   double max_tilt = std::numeric_limits<double>::infinity();
   /// [m] lowest payload altitude z_P (off by default).
   double min_payload_altitude = -std::numeric_limits<double>::infinity();
+  /// [rad] largest |beta_k| of either rope, in (0, pi/2) (off by default; hover: pi/4).
+  double max_rope_beta = std::numeric_limits<double>::infinity();
 };
 
 namespace detail {
@@ -101,7 +107,36 @@ inline void altitude_rows(const StageConstraint<BasicSlungLoadDiscrete<S>>& self
   }
 }
 
+template <typename S>
+inline void rope_beta_rows(const StageConstraint<BasicSlungLoadDiscrete<S>>& self,
+                           const BasicSlungLoadDiscrete<S>& /*model*/, int /*knot*/,
+                           const VecX<S>& x, const VecU<S>& /*u*/, bool jacobian, int row0,
+                           typename StageConstraint<BasicSlungLoadDiscrete<S>>::Rows& out) {
+  const S b_max = static_cast<S>(self.param[0]);
+  for (int k = 0; k < kNumQuads; ++k) {
+    const int row = row0 + k;
+    const S b = x(x_pos(qi::beta(k)));
+    out.c(row) = b * b - b_max * b_max;
+    if (jacobian) {
+      out.cx.row(row).setZero();
+      out.cu.row(row).setZero();
+      out.cx(row, x_pos(qi::beta(k))) = S(2) * b;
+    }
+  }
+}
+
 }  // namespace detail
+
+/// |beta_k| <= max_beta [rad] for both ropes, 0 < max_beta < pi/2.
+template <typename S>
+inline StageConstraint<BasicSlungLoadDiscrete<S>> rope_beta_constraint(double max_beta) {
+  StageConstraint<BasicSlungLoadDiscrete<S>> c;
+  c.evaluate = &detail::rope_beta_rows<S>;
+  c.rows = kNumQuads;
+  c.param[0] = max_beta;
+  c.name = "rope_beta";
+  return c;
+}
 
 /// T_k >= min_tension [N] for both ropes.
 template <typename S>
@@ -146,6 +181,9 @@ inline bool tilt_constraint_on(const SlungLoadConstraintSpec& s) {
 inline bool altitude_constraint_on(const SlungLoadConstraintSpec& s) {
   return std::isfinite(s.min_payload_altitude);
 }
+inline bool rope_beta_constraint_on(const SlungLoadConstraintSpec& s) {
+  return std::isfinite(s.max_rope_beta) && s.max_rope_beta > 0.0 && s.max_rope_beta < 0.5 * kPi;
+}
 
 /// Adds the spec's constraints to an iLQR on BasicSlungLoadDiscrete<S> (the tension first, so
 /// its rows are 0 and 1 and stats().constraint_max[0] = min_tension - min T). Returns false
@@ -159,6 +197,8 @@ inline bool add_slung_load_constraints(Solver& solver, const SlungLoadConstraint
     return false;
   if (altitude_constraint_on(s) &&
       !solver.add_constraint(payload_altitude_constraint<S>(s.min_payload_altitude)))
+    return false;
+  if (rope_beta_constraint_on(s) && !solver.add_constraint(rope_beta_constraint<S>(s.max_rope_beta)))
     return false;
   return true;
 }
