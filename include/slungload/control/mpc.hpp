@@ -14,7 +14,8 @@
 //   2. references xref_i = reference_state(reference(t - t_start + i h), x_trim), i = 0 .. H,
 //      input references u_trim (reference_shape kTrim), or both the quasi-static ones of the
 //      path's acceleration at each knot (kQuasiStatic, reference_shape.hpp)
-//   3. `iterations` iLQR iterations from x (ilqr.hpp solve with max_iterations = iterations,
+//   3. `iterations` iLQR iterations from x (the first replan, without a plan: up to
+//      cold_start_iterations, the cold start; ilqr.hpp solve with max_iterations = iterations,
 //      refresh_gains = false: one backward pass per iteration, the gains of the last backward
 //      pass, as a real-time iteration does)
 //   4. accepted when the solve ends converged, or at its iteration limit on an accepted step
