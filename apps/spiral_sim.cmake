@@ -10,5 +10,8 @@ if(TARGET slungload_sim AND TARGET slungload_trim)
   target_link_libraries(spiral_sim PRIVATE spiral_sim_cli slungload::core slungload::sim
     slungload::trim slungload_io slungload_campaign slungload_warnings CLI11::CLI11
     nlohmann_json::nlohmann_json)
+  # --mpc-latency measured: the replanner on a std::thread (mpc_thread.hpp)
+  find_package(Threads REQUIRED)
+  target_link_libraries(spiral_sim PRIVATE Threads::Threads)
   install(TARGETS spiral_sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()

@@ -36,6 +36,8 @@
 #include "spiral_sim_cli.hpp"
 #include "slungload/sim/cvode_plant.hpp"
 #include "slungload/slungload.hpp"
+#include "slungload/closed_loop/real_time.hpp"
+#include "slungload/control/mpc_thread.hpp"
 #include "slungload/trim/trim.hpp"
 
 using namespace slungload;
@@ -89,14 +91,21 @@ void strip_timing(nlohmann::json& j) {
   if (!g_no_timing) return;
   for (const char* k : {"wall_time_s", "solve_time_s", "step_time_us_median", "step_time_us_p99",
                         "step_time_us_max", "replan_time_us_median", "replan_time_us_p99",
-                        "replan_time_us_max", "deadline_misses", "peak_memory_mb"})
+                        "replan_time_us_max", "deadline_misses", "peak_memory_mb",
+                        "feedback_time_us_median", "feedback_time_us_p99", "feedback_time_us_max",
+                        "real_time_overruns"})
     j.erase(k);
   if (j.contains("iteration_log"))
     for (auto& it : j["iteration_log"]) it.erase("time_s");
+  if (j.value("latency_mode", "") == "measured")
+    for (const char* k : {"replan_latency_ms_median", "replan_latency_ms_max", "plan_age_ms_max",
+                          "late_plans", "latency_estimate_ms", "plans_received"})
+      j.erase(k);
 }
 
 template <class Controller>
-Flight fly(const std::string& name, const Setup& s, Controller& controller) {
+Flight fly(const std::string& name, const Setup& s, Controller& controller,
+           ClosedLoopObserver* extra = nullptr) {
   sim::PlantOptions po;
   po.rtol = s.cfg.plant.rtol;
   po.atol = s.cfg.plant.atol;
@@ -108,8 +117,12 @@ Flight fly(const std::string& name, const Setup& s, Controller& controller) {
   Flight f;
   io::ProgressObserver progress(name, s.cfg.duration);
   const auto t0 = Clock::now();
-  const auto res = run_closed_loop(plant, controller, *s.reference, s.trim.x, s.x0, s.trim.u, o,
-                                   {&metrics, &f.trajectory, &progress});
+  const auto res =
+      extra != nullptr
+          ? run_closed_loop(plant, controller, *s.reference, s.trim.x, s.x0, s.trim.u, o,
+                            {&metrics, &f.trajectory, &progress, extra})
+          : run_closed_loop(plant, controller, *s.reference, s.trim.x, s.x0, s.trim.u, o,
+                            {&metrics, &f.trajectory, &progress});
   f.wall_time_s = seconds_since(t0);
   f.metrics = metrics.metrics();
   f.t_end = res.t_end;
@@ -348,14 +361,53 @@ nlohmann::json run_mpc(const Setup& s, io::OutputStage& out) {
                "iteration(s), %s reference, workspace %.1f kB\n", ms.horizon, ms.knot_dt,
                ms.horizon * ms.knot_dt, to_string(method), ms.replan_period, ms.iterations,
                ms.reference_shape.c_str(), static_cast<double>(mpc->workspace_bytes()) / 1024.0);
+  const bool threaded = ms.latency_mode == "measured";
+  Flight f;
+  RealTimePacer pacer;
   TimedMpc c{mpc.get(), {}};
-  c.replan_us.reserve(static_cast<std::size_t>(s.steps) + 1);
-  const Flight f = fly("mpc", s, c);
+  if (threaded) {
+    // the replanner on its own thread, the flight paced against the clock: the feedback's
+    // call times are the flight stack's, the plans arrive after their real compute time
+    std::fprintf(stderr, "mpc: measured latency: the replanner on its own thread, the %g s "
+                 "flight paced against the clock\n", s.cfg.duration);
+    MpcReplanThread<SlungLoadMpc> replanner(*mpc);
+    if (!replanner.start()) throw RunError("mpc: the replanner thread did not start");
+    f = fly("mpc", s, *mpc, &pacer);
+    replanner.stop();
+  } else {
+    c.replan_us.reserve(static_cast<std::size_t>(s.steps) + 1);
+    f = fly("mpc", s, c);
+  }
   const MpcStats& st = mpc->stats();
   nlohmann::json j = summarize("mpc", s, f);
-  j["replan_time_us_median"] = quantile(c.replan_us, 0.5);
-  j["replan_time_us_p99"] = quantile(c.replan_us, 0.99);
-  j["replan_time_us_max"] = c.replan_us.empty() ? 0.0 : *std::max_element(c.replan_us.begin(), c.replan_us.end());
+  if (threaded) {  // the compute times to a 0.1 ms bin (the histogram of MpcStats)
+    j["replan_time_us_median"] = 1e6 * st.replan_time.quantile(0.5);
+    j["replan_time_us_p99"] = 1e6 * st.replan_time.quantile(0.99);
+    j["replan_time_us_max"] = 1e6 * st.replan_time.max;
+  } else {
+    j["replan_time_us_median"] = quantile(c.replan_us, 0.5);
+    j["replan_time_us_p99"] = quantile(c.replan_us, 0.99);
+    j["replan_time_us_max"] =
+        c.replan_us.empty() ? 0.0 : *std::max_element(c.replan_us.begin(), c.replan_us.end());
+  }
+  // timing (issue 19): the latency model, the plans' age and the feedback's own cost (the
+  // control call: inline it includes the replans, threaded it is the feedback alone)
+  j["latency_mode"] = ms.latency_mode;
+  j["latency_s"] = ms.latency;
+  j["execution"] = to_string(mpc->options().execution);
+  j["replan_latency_ms_median"] = 1e3 * st.latency.quantile(0.5);
+  j["replan_latency_ms_max"] = 1e3 * st.latency.max;
+  j["latency_estimate_ms"] = 1e3 * st.latency_estimate_s;
+  j["plan_age_ms_max"] = 1e3 * st.plan_age_max_s;
+  j["late_plans"] = st.late_plans;
+  j["plans_received"] = st.plans_received;
+  j["busy_skips"] = st.busy_skips;
+  j["feedback_time_us_median"] = f.metrics.step_time_us_median;
+  j["feedback_time_us_p99"] = f.metrics.step_time_us_p99;
+  j["feedback_time_us_max"] = f.metrics.step_time_us_max;
+  j["max_command_step_rad_s"] = st.max_command_step;
+  j["interpolate_controls"] = ms.interpolate_controls;
+  j["real_time_overruns"] = threaded ? pacer.overruns() : 0L;
   j["replans"] = st.replans;
   j["failed_replans"] = st.failed_replans;
   j["converged_replans"] = st.converged_replans;  // the rest of the accepted: iteration limit
@@ -423,6 +475,7 @@ int main(int argc, char** argv) {
   try {
     s = make_setup(o.config_path, o.duration, o.dt, o.reference, o.offset_spec, o.state_spec);
     if (o.no_constraints) s.cfg.constraints.enabled = false;
+    if (!o.mpc_latency.empty()) io::set_latency(s.cfg.mpc, o.mpc_latency, "--mpc-latency");
   } catch (const io::ConfigError& e) {
     std::cerr << "spiral_sim: " << e.what() << "\n";
     return 2;

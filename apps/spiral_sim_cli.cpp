@@ -99,6 +99,10 @@ int parse_spiral_sim_cli(int argc, const char* const* argv, SpiralSimOptions& o,
   app.add_flag("--no-constraints", o.no_constraints,
                "plan without the [constraints] (rope tension, tilt, altitude): only the "
                "rotor-speed box, as before the constraints existed");
+  app.add_option("--mpc-latency", o.mpc_latency,
+                 "the MPC's compute latency (overrides [mpc] latency): zero, measured (the "
+                 "replanner on its own thread, the flight paced against the clock) or a number "
+                 "of seconds (each plan published that long after its measurement)");
   app.add_option("--initial-offset", o.offset_spec,
                  "offset added to the trim initial state, e.g. zP=-0.1,beta1=0.05 (SI units)");
   app.add_option("--initial-state", o.state_spec,

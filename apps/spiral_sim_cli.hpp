@@ -21,6 +21,7 @@ struct SpiralSimOptions {
   bool keep_going = false;
   bool no_timing = false;           ///< --no-timing: no wall-clock values in the files
   bool no_constraints = false;      ///< --no-constraints: [constraints] enabled = false
+  std::string mpc_latency;          ///< --mpc-latency: empty, or [mpc] latency's value
 };
 
 /// Parses argv into `o`. Returns -1 when the program should go on; otherwise the exit status

@@ -12,11 +12,16 @@
 // slung_load_constraints.hpp; issue 20's target: <= 1.3x the unconstrained replan). Both
 // without the cold start (MpcOptions::cold_start_iterations = 0): every replan measured is
 // one real-time iteration.
+// BM_MpcFeedback / BM_MpcFeedbackBesideReplanner: the control call of the split MPC
+// (kExternal) alone, without and with the replanner running on the other core (issue 19's
+// targets: p99 <= 5 us, max <= 50 us beside it).
 #include <benchmark/benchmark.h>
+#include <sched.h>
 
 #include <algorithm>
 #include <chrono>
 #include <memory>
+#include <thread>
 #include <vector>
 
 #include "slungload/solvers/dare.hpp"
@@ -24,6 +29,7 @@
 #include "slungload/model/hover.hpp"
 #include "slungload/control/lqr.hpp"
 #include "slungload/control/mpc.hpp"
+#include "slungload/control/mpc_thread.hpp"
 #include "slungload/solvers/slung_load_constraints.hpp"
 #include "slungload/reference/reference.hpp"
 #include "slungload/control/weights.hpp"
@@ -97,6 +103,83 @@ void replan_benchmark(benchmark::State& st, bool constrained) {
 }
 void BM_MpcReplan(benchmark::State& st) { replan_benchmark(st, false); }
 void BM_MpcReplanConstrained(benchmark::State& st) { replan_benchmark(st, true); }
+/// The feedback alone (issue 19): kExternal, one benchmark iteration = one control call, the
+/// time reported its own. beside = false: the replans run in this thread between the calls
+/// (replan_once after each request, untimed: the cost of the call without contention);
+/// beside = true: on their own thread (MpcReplanThread) while the calls are paced at 1 kHz
+/// against the clock (the flight stack's case: two cores, the replanner busy beside).
+void feedback_benchmark(benchmark::State& st, bool beside) {
+  const Params p;
+  const HoverTrim tr = symmetric_hover_trim(p);
+  const SlungLoadDiscrete plant_model(p, 1e-3), knot_model(p, 0.01);
+  auto dare = std::make_unique<SlungLoadDareSolver>();
+  SlungLoadLqr knot_lqr;
+  if (design_lqr(knot_lqr, knot_model, tr.x, tr.u, TrackingWeights{}, *dare) != DareStatus::kOk) {
+    st.SkipWithError("DARE failed");
+    return;
+  }
+  MatrixXX Qf = knot_lqr.dare().P;
+  Qf = (0.5 * (Qf + Qf.transpose())).eval();
+  MpcOptions o;
+  o.horizon = static_cast<int>(st.range(0));
+  o.cold_start_iterations = 0;
+  o.execution = MpcExecution::kExternal;
+  auto mpc = std::make_unique<Mpc<SlungLoadDiscrete>>(knot_model, o);
+  const TrackingWeights w;
+  mpc->set_weights(state_weight_matrix(w), input_weight_matrix(w), Qf);
+  mpc->set_input_bounds(VectorU::Constant(p.rotor_speed_min), VectorU::Constant(p.rotor_speed_max));
+  const SpiralReference spiral;
+  mpc->set_reference(spiral, tr.x, tr.u);
+  DiscretePlant<SlungLoadDiscrete> plant(plant_model);
+  plant.reset(0.0, tr.x);
+  std::vector<double> times;
+  times.reserve(static_cast<std::size_t>(st.max_iterations));
+  VectorU u;
+  VectorX x_ref = tr.x;
+  long step = 0;
+  MpcReplanThread<Mpc<SlungLoadDiscrete>> replanner(*mpc);
+  cpu_set_t cpus;
+  if (beside && (sched_getaffinity(0, sizeof cpus, &cpus) != 0 || CPU_COUNT(&cpus) < 2)) {
+    // scripts/bench.sh pins every suite to one core: the replanner would share it
+    st.SkipWithError("needs two cores: run bench_mpc --benchmark_filter=Beside without taskset");
+    return;
+  }
+  if (beside && !replanner.start()) {
+    st.SkipWithError("no replanner thread");
+    return;
+  }
+  const Clock::time_point start = Clock::now();
+  for (auto _ : st) {
+    const double t = static_cast<double>(step) * 1e-3;
+    if (beside) std::this_thread::sleep_until(start + std::chrono::microseconds(1000 * step));
+    const Clock::time_point t0 = Clock::now();
+    const ControlStatus s = mpc->control(t, plant.state(), x_ref, u);
+    const double dt = std::chrono::duration<double>(Clock::now() - t0).count();
+    st.SetIterationTime(dt);
+    times.push_back(dt * 1e6);
+    if (!beside) mpc->replan_once();
+    ++step;
+    if (s == ControlStatus::kFailed || !plant.advance(u, 1e-3).ok()) {
+      st.SkipWithError("closed loop failed");
+      return;
+    }
+  }
+  replanner.stop();
+  std::sort(times.begin(), times.end());
+  const auto q = [&](double f) {
+    return times.empty() ? 0.0 : times[static_cast<std::size_t>(f * static_cast<double>(times.size() - 1))];
+  };
+  st.counters["feedback_us_median"] = q(0.5);
+  st.counters["feedback_us_p99"] = q(0.99);
+  st.counters["feedback_us_max"] = times.empty() ? 0.0 : times.back();
+  st.counters["plans_received"] = static_cast<double>(mpc->stats().plans_received);
+  st.counters["late_plans"] = static_cast<double>(mpc->stats().late_plans);
+}
+void BM_MpcFeedback(benchmark::State& st) { feedback_benchmark(st, false); }
+void BM_MpcFeedbackBesideReplanner(benchmark::State& st) { feedback_benchmark(st, true); }
+// 4000 calls = the first 4 s of the spiral
+BENCHMARK(BM_MpcFeedback)->Arg(100)->Iterations(4000)->UseManualTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_MpcFeedbackBesideReplanner)->Arg(100)->Iterations(4000)->UseManualTime()->Unit(benchmark::kMicrosecond);
 // 400 replans = the first 4 s of the spiral
 BENCHMARK(BM_MpcReplanConstrained)->Arg(100)->Iterations(400)->UseManualTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_MpcReplan)->Arg(100)->Iterations(400)->UseManualTime()->Unit(benchmark::kMicrosecond);

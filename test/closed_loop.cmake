@@ -17,3 +17,10 @@ slungload_add_gtest(test_mpc HEAP_GUARD SOURCES ${CMAKE_CURRENT_LIST_DIR}/test_m
 if(SLUNGLOAD_SANITIZER_SUBSET)
   target_compile_definitions(test_mpc PRIVATE SLUNGLOAD_NOALLOC_STEPS=20000)
 endif()
+
+# the replanner on its own thread beside the feedback, and the triple buffer between them
+# (also built and run under ThreadSanitizer by scripts/tsan.sh)
+slungload_add_gtest(test_mpc_threads SOURCES ${CMAKE_CURRENT_LIST_DIR}/test_mpc_threads.cpp)
+find_package(Threads REQUIRED)
+target_link_libraries(test_mpc_threads PRIVATE Threads::Threads)
+set_tests_properties(${test_mpc_threads_TESTS} PROPERTIES LABELS threads)

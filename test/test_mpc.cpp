@@ -23,6 +23,7 @@
 #include "slungload/reference/reference_paths.hpp"
 
 #include "support/heap_guard.hpp"
+#include "support/mpc_fixture.hpp"
 
 
 namespace {
@@ -35,41 +36,7 @@ std::string fmt(const Vector3& v) {
   return b;
 }
 
-struct Fixture {
-  Params p;
-  HoverTrim tr = symmetric_hover_trim(p);
-  SlungLoadDiscrete plant_model{p, 1e-3};
-  SlungLoadDiscrete knot_model{p, 0.01};
-  std::unique_ptr<SlungLoadDareSolver> dare = std::make_unique<SlungLoadDareSolver>();
-  SlungLoadLqr lqr;
-  MatrixXX Qf;  ///< terminal weight: the DARE solution at the knot period (stabilising)
-  Fixture() {
-    EXPECT_EQ(design_lqr(lqr, plant_model, tr.x, tr.u, TrackingWeights{}, *dare), DareStatus::kOk);
-    SlungLoadLqr knot_lqr;
-    EXPECT_EQ(design_lqr(knot_lqr, knot_model, tr.x, tr.u, TrackingWeights{}, *dare), DareStatus::kOk);
-    Qf = knot_lqr.dare().P;
-    Qf = (0.5 * (Qf + Qf.transpose())).eval();
-  }
-  std::unique_ptr<SlMpc> make_mpc(const PayloadReference& ref, int horizon = 100) const {
-    MpcOptions o;
-    o.horizon = horizon;
-    return make_mpc(ref, o);
-  }
-  /// The MPC with options `o`, the stage weights, the terminal weight Qf, the rotor bounds,
-  /// the reference from the trim and the LQR fallback.
-  std::unique_ptr<SlMpc> make_mpc(const PayloadReference& ref, const MpcOptions& o,
-                                  const IlqrOptions& ilqr = IlqrOptions{}) const {
-    auto m = std::make_unique<SlMpc>(knot_model, o, ilqr);
-    const TrackingWeights w;
-    EXPECT_TRUE(m->set_weights(state_weight_matrix(w), input_weight_matrix(w), Qf));
-    EXPECT_TRUE(m->set_input_bounds(VectorU::Constant(p.rotor_speed_min),
-                                    VectorU::Constant(p.rotor_speed_max)));
-    EXPECT_TRUE(m->set_reference(ref, tr.x, tr.u));
-    m->set_fallback(&lqr);
-    EXPECT_TRUE(m->valid());
-    return m;
-  }
-};
+using Fixture = slungload::test::MpcFixture;
 
 template <class C>
 ClosedLoopMetrics fly(const Fixture& f, C& c, const PayloadReference& ref, double duration,
@@ -968,3 +935,245 @@ TEST(OffsetFree, EstimationRemovesTheSteadyHoverOffsetUnderConstantWind) {
 }
 
 }  // namespace
+
+// ---- latency, the feedback/replan split (issue 19) ------------------------------------------
+
+namespace latency_tests {
+using namespace slungload;
+using Fixture = slungload::test::MpcFixture;
+
+/// The plan's law as mpc.hpp writes it, from the plan's arrays (an independent evaluation:
+/// the knot, the fraction, x*(t) and the gain product written out here).
+VectorU plan_law_by_hand(const SlMpc::Plan& p, double h, int H, double t, const VectorX& x,
+                         const VectorU& lo, const VectorU& hi, bool interpolate) {
+  const double s = (t - p.t_start) / h + 1e-6;
+  const int i = s < 0.0 ? 0 : static_cast<int>(s);
+  const std::size_t k = static_cast<std::size_t>(i);
+  const double frac = std::min(1.0, std::max(0.0, (t - p.t_start) / h - i));
+  VectorU u = p.u[k];
+  if (interpolate && i + 1 < H) u += frac * (p.u[k + 1] - p.u[k]);
+  u += p.K[k] * (x - p.x[k] - frac * (p.x[k + 1] - p.x[k]));
+  return u.cwiseMax(lo).cwiseMin(hi);
+}
+
+TEST(MpcLatency, APlanStartsWhereTheModelPredictsTheVehicleWillBeWhenItArrives) {
+  // Fixed latency L = 4 ms (kInline): the replan from the measurement at t_k is published at
+  // t_k + L, planned from the model rolled out over L with the law in force (the trim before
+  // any plan) in control_dt steps. The oracle: that rollout recomputed here with the knot
+  // model's step_for and the plan's law written out by hand.
+  Fixture f;
+  const HoverReference hover(Vector3(0.0, 0.0, 1.0));
+  MpcOptions o;
+  o.horizon = 30;
+  o.latency = 0.004;
+  o.estimate_disturbance = false;  // the replan's model is then the nominal one
+  auto mpc = f.make_mpc(hover, o);
+  DiscretePlant<SlungLoadDiscrete> plant(f.plant_model);
+  VectorX x0 = f.tr.x;
+  x0(x_pos(qi::kXP)) += 0.05;
+  x0(x_vel(qi::kYP)) = 0.1;
+  ASSERT_TRUE(plant.reset(0.0, x0).ok());
+  const VectorU lo = VectorU::Constant(f.p.rotor_speed_min), hi = VectorU::Constant(f.p.rotor_speed_max);
+  VectorU u;
+  VectorX x_meas_10ms;
+  SlMpc::Plan first;
+  for (int k = 0; k <= 14; ++k) {
+    const double t = k * 1e-3;
+    if (k == 10) {
+      x_meas_10ms = plant.state();
+      first = mpc->plan();  // the plan in force when the second replan is requested
+    }
+    const ControlStatus st = mpc->control(t, plant.state(), f.tr.x, u);
+    if (k < 4) {
+      EXPECT_FALSE(mpc->has_plan()) << k;  // the first plan is still "computing"
+      EXPECT_EQ(st, ControlStatus::kFallback) << k;
+    }
+    if (k == 4) {
+      ASSERT_TRUE(mpc->has_plan());
+      EXPECT_EQ(mpc->plan_start(), 0.004);
+      EXPECT_EQ(mpc->plan().t_measured, 0.0);
+      // the prediction: 4 steps of 1 ms with sat(u_trim) from x0
+      VectorX x = x0, xn;
+      const VectorU ut = f.tr.u.cwiseMax(lo).cwiseMin(hi);
+      for (int j = 0; j < 4; ++j) {
+        f.knot_model.step_for(x, ut, 1e-3, xn);
+        x = xn;
+      }
+      EXPECT_EQ((mpc->plan_state(0) - x).cwiseAbs().maxCoeff(), 0.0);
+      EXPECT_GT((x - x0).norm(), 1e-4);  // the prediction moved it
+    }
+    if (k >= 10 && k < 14) EXPECT_EQ(mpc->plan_start(), 0.004) << k;  // still the first plan
+    ASSERT_TRUE(plant.advance(u, 1e-3).ok());
+  }
+  // the second plan: requested at 10 ms, published at 14 ms, predicted with the first plan's law
+  EXPECT_NEAR(mpc->plan_start(), 0.014, 1e-15);
+  EXPECT_EQ(mpc->plan().t_measured, 0.010);
+  VectorX x = x_meas_10ms, xn;
+  for (int j = 0; j < 4; ++j) {
+    const double t = 0.010 + j * 1e-3;
+    const VectorU uj = plan_law_by_hand(first, 0.01, 30, t, x, lo, hi, false);
+    f.knot_model.step_for(x, uj, 1e-3, xn);
+    x = xn;
+  }
+  const double d = (mpc->plan_state(0) - x).cwiseAbs().maxCoeff();
+  std::printf("second plan's start against the prediction by hand: %.3e\n", d);
+  EXPECT_LT(d, 1e-12);
+  EXPECT_EQ(mpc->stats().late_plans, 0);
+  EXPECT_NEAR(mpc->stats().latency.quantile(0.5), 0.004, 1e-12);  // the modelled 4 ms
+}
+
+TEST(MpcLatency, ALatencyAboveTheReplanPeriodDelaysTheNextReplan) {
+  // L = 15 ms against a 10 ms replan period: the replan due at 10 ms waits for the plan being
+  // "computed" (5 busy calls), starts at 15 ms when that one is published, and so on: plans
+  // start at 15, 30, 45 ms ... (a replanner that cannot keep up replans as often as it can).
+  Fixture f;
+  const HoverReference hover(Vector3(0.0, 0.0, 1.0));
+  MpcOptions o;
+  o.horizon = 30;
+  o.latency = 0.015;
+  auto mpc = f.make_mpc(hover, o);
+  DiscretePlant<SlungLoadDiscrete> plant(f.plant_model);
+  ASSERT_TRUE(plant.reset(0.0, f.tr.x).ok());
+  VectorU u;
+  std::vector<double> starts;
+  for (int k = 0; k <= 100; ++k) {
+    mpc->control(k * 1e-3, plant.state(), f.tr.x, u);
+    if (mpc->has_plan() && (starts.empty() || starts.back() != mpc->plan_start()))
+      starts.push_back(mpc->plan_start());
+    ASSERT_TRUE(plant.advance(u, 1e-3).ok());
+  }
+  ASSERT_GE(starts.size(), 6u);
+  for (std::size_t i = 0; i < starts.size(); ++i)
+    EXPECT_NEAR(starts[i], 0.015 * static_cast<double>(i + 1), 1e-12) << i;
+  // replans at 0, 15, ..., 90 ms (7 requests); 5 busy calls (10 .. 14 ms after each) in the
+  // 6 waits between them, and the call at 100 ms in the last
+  EXPECT_EQ(mpc->stats().requests, 7);
+  EXPECT_EQ(mpc->stats().busy_skips, 6 * 5 + 1);
+}
+
+TEST(MpcLatency, InterpolatedControlsFollowThePlanInsideAKnot) {
+  // On the plan (x = x*(t)) the law is u*(t): held over the knot by default, linear between
+  // u*_i and u*_{i+1} with interpolate_controls (no step at the knot).
+  Fixture f;
+  const HoverReference hover(Vector3(0.3, 0.0, 1.0));  // a plan that moves
+  for (const bool interp : {false, true}) {
+    MpcOptions o;
+    o.horizon = 30;
+    o.interpolate_controls = interp;
+    o.replan_period = 1.0;  // one plan over the whole check
+    auto mpc = f.make_mpc(hover, o);
+    VectorU u;
+    mpc->control(0.0, f.tr.x, f.tr.x, u);
+    ASSERT_TRUE(mpc->has_plan());
+    const SlMpc::Plan p = mpc->plan();
+    const VectorU lo = VectorU::Constant(f.p.rotor_speed_min), hi = VectorU::Constant(f.p.rotor_speed_max);
+    // the jumps of sat(u*_i) at the knots 1 .. 19 (held) and the largest change of u* over
+    // a knot, 0 .. 19 (interpolated: a tenth of it per control period at most, sat being
+    // 1-Lipschitz)
+    double step_at_knot = 0.0, knot_change = 0.0;
+    for (std::size_t i = 0; i < 20; ++i) {
+      knot_change = std::max(knot_change, (p.u[i + 1] - p.u[i]).cwiseAbs().maxCoeff());
+      if (i >= 1)
+        step_at_knot = std::max(step_at_knot, (p.u[i].cwiseMax(lo).cwiseMin(hi) -
+                                               p.u[i - 1].cwiseMax(lo).cwiseMin(hi))
+                                                  .cwiseAbs().maxCoeff());
+    }
+    double worst = 0.0;
+    for (int k = 1; k < 200; ++k) {
+      const double t = k * 1e-3;
+      const int i = static_cast<int>(t / 0.01 + 1e-6);
+      const double frac = t / 0.01 - i;
+      const VectorX xs = p.x[static_cast<std::size_t>(i)] +
+                         frac * (p.x[static_cast<std::size_t>(i) + 1] - p.x[static_cast<std::size_t>(i)]);
+      mpc->control(t, xs, f.tr.x, u);
+      VectorU expect = p.u[static_cast<std::size_t>(i)];
+      if (interp) expect += frac * (p.u[static_cast<std::size_t>(i) + 1] - p.u[static_cast<std::size_t>(i)]);
+      expect = expect.cwiseMax(lo).cwiseMin(hi);
+      worst = std::max(worst, (u - expect).cwiseAbs().maxCoeff());
+      const VectorU byhand = plan_law_by_hand(p, 0.01, 30, t, xs, lo, hi, interp);
+      worst = std::max(worst, (u - byhand).cwiseAbs().maxCoeff());
+    }
+    std::printf("interpolate_controls %d: largest difference from u*(t) %.3e rad/s, knot step "
+                "of sat(u*) %.3f rad/s, max command step %.3f rad/s\n",
+                interp ? 1 : 0, worst, step_at_knot, mpc->stats().max_command_step);
+    EXPECT_LT(worst, 1e-9);
+    EXPECT_GT(step_at_knot, 1.0);  // the plan moves: the comparison below means something
+    if (interp)
+      EXPECT_LE(mpc->stats().max_command_step, 0.1 * knot_change + 1e-9);
+    else
+      EXPECT_GE(mpc->stats().max_command_step, step_at_knot - 1e-9);
+  }
+}
+
+TEST(MpcLatency, TheCooperativeReplannerFliesTheInlinePlansBitForBit) {
+  // One code path: kExternal with replan_once() called in the same thread just before the
+  // call at each plan's start (a main loop beside the feedback's interrupt) against kInline with the
+  // same latency L = 2 ms: the same requests, the same plans published at the same call, so
+  // the two flights are identical, command for command.
+  Fixture f;
+  FigureEightSpec spec;
+  const FigureEightReference eight(spec, Vector3(0.0, 0.0, 1.0));
+  MpcOptions o;
+  o.horizon = 40;
+  o.latency = 0.002;
+  auto inline_mpc = f.make_mpc(eight, o);
+  o.execution = MpcExecution::kExternal;
+  auto coop = f.make_mpc(eight, o);
+  DiscretePlant<SlungLoadDiscrete> a(f.plant_model), b(f.plant_model);
+  VectorX x0 = f.tr.x;
+  x0(x_pos(qi::kXP)) += 0.1;
+  ASSERT_TRUE(a.reset(0.0, x0).ok());
+  ASSERT_TRUE(b.reset(0.0, x0).ok());
+  VectorU ua, ub;
+  double worst = 0.0;
+  std::int64_t replans = 0;
+  int requested_at = -100;
+  for (int k = 0; k < 1500; ++k) {
+    const double t = k * 1e-3;
+    // the main loop's turn: the replan ends just before the call at its start t_k + L
+    if (k == requested_at + 2) replans += coop->replan_once() ? 1 : 0;
+    const std::int64_t before = coop->stats().requests;
+    const ControlStatus sa = inline_mpc->control(t, a.state(), f.tr.x, ua);
+    const ControlStatus sb = coop->control(t, b.state(), f.tr.x, ub);
+    if (coop->stats().requests != before) requested_at = k;
+    EXPECT_EQ(sa, sb) << t;
+    worst = std::max(worst, (ua - ub).cwiseAbs().maxCoeff());
+    ASSERT_TRUE(a.advance(ua, 1e-3).ok());
+    ASSERT_TRUE(b.advance(ub, 1e-3).ok());
+  }
+  EXPECT_EQ(worst, 0.0);
+  EXPECT_EQ(replans, 150);
+  EXPECT_EQ(coop->stats().replans, inline_mpc->stats().replans);
+  EXPECT_EQ(coop->stats().late_plans, 0);
+  EXPECT_EQ(coop->stats().plans_received, inline_mpc->stats().plans_received);
+  EXPECT_FALSE(inline_mpc->replan_once());  // kInline: control() replans
+}
+
+TEST(MpcLatency, WithoutItsReplannerTheExternalMpcFliesTheFallback) {
+  // kExternal and nobody calls replan_once(): control() never replans (the feedback stays a
+  // gain product), the LQR holds the hover, every call says kFallback.
+  Fixture f;
+  const HoverReference hover(Vector3(0.0, 0.0, 1.0));
+  MpcOptions o;
+  o.horizon = 30;
+  o.execution = MpcExecution::kExternal;
+  auto mpc = f.make_mpc(hover, o);
+  DiscretePlant<SlungLoadDiscrete> plant(f.plant_model);
+  VectorX x0 = f.tr.x;
+  x0(x_pos(qi::kXP)) += 0.05;
+  ASSERT_TRUE(plant.reset(0.0, x0).ok());
+  VectorU u;
+  for (int k = 0; k < 500; ++k) {
+    EXPECT_EQ(mpc->control(k * 1e-3, plant.state(), f.tr.x, u), ControlStatus::kFallback);
+    ASSERT_TRUE(plant.advance(u, 1e-3).ok());
+  }
+  EXPECT_EQ(mpc->stats().replans, 0);
+  EXPECT_EQ(mpc->stats().requests, 50);
+  EXPECT_FALSE(mpc->has_plan());
+  EXPECT_LT(std::abs(plant.state()(x_pos(qi::kXP))), 0.05);  // the LQR pulls it back
+  // the replanner's first turn takes the newest request only
+  EXPECT_TRUE(mpc->replan_once());
+  EXPECT_FALSE(mpc->replan_once());
+  EXPECT_EQ(mpc->stats().replans, 1);
+}
+}  // namespace latency_tests

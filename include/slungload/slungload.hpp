@@ -36,7 +36,10 @@
 #include "slungload/control/ilqr_warm_start.hpp"
 #include "slungload/control/plan_controller.hpp"
 #include "slungload/control/disturbance_observer.hpp"
+#include "slungload/control/plan_exchange.hpp"
 #include "slungload/control/mpc.hpp"
+// (control/mpc_thread.hpp, the replanner on a std::thread, is host-only and not included:
+// a bare-metal build has no threads)
 
 // closed_loop/: the closed loop, the discrete plant, disturbances and seeded perturbations
 #include "slungload/closed_loop/discrete_plant.hpp"

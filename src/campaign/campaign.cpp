@@ -79,7 +79,13 @@ nlohmann::json to_json(const RunRecord& r) {
           {"failed_replans", r.failed_replans},
           {"replan_failure", r.replan_failure},
           {"plan_max_constraint_violation", num(r.plan_max_constraint_violation)},
-          {"plan_min_tension_n", num(r.plan_min_tension_n)}};
+          {"plan_min_tension_n", num(r.plan_min_tension_n)},
+          {"latency_mode", r.latency_mode},
+          {"replan_latency_ms_median", num(r.replan_latency_ms_median)},
+          {"replan_latency_ms_max", num(r.replan_latency_ms_max)},
+          {"plan_age_ms_max", num(r.plan_age_ms_max)},
+          {"late_plans", r.late_plans},
+          {"max_command_step_rad_s", num(r.max_command_step_rad_s)}};
 }
 
 RunRecord record_from_json(const nlohmann::json& j) {
@@ -106,6 +112,16 @@ RunRecord record_from_json(const nlohmann::json& j) {
     if (j.contains("plan_max_constraint_violation"))
       r.plan_max_constraint_violation = num_of(j.at("plan_max_constraint_violation"));
     if (j.contains("plan_min_tension_n")) r.plan_min_tension_n = num_of(j.at("plan_min_tension_n"));
+    // absent in the records of campaigns before the latency model: empty / NaN / 0
+    if (j.contains("latency_mode")) r.latency_mode = j.at("latency_mode").get<std::string>();
+    if (j.contains("replan_latency_ms_median"))
+      r.replan_latency_ms_median = num_of(j.at("replan_latency_ms_median"));
+    if (j.contains("replan_latency_ms_max"))
+      r.replan_latency_ms_max = num_of(j.at("replan_latency_ms_max"));
+    if (j.contains("plan_age_ms_max")) r.plan_age_ms_max = num_of(j.at("plan_age_ms_max"));
+    if (j.contains("late_plans")) r.late_plans = j.at("late_plans").get<long>();
+    if (j.contains("max_command_step_rad_s"))
+      r.max_command_step_rad_s = num_of(j.at("max_command_step_rad_s"));
     return r;
   } catch (const nlohmann::json::exception& e) {
     throw std::runtime_error(std::string("malformed run record: ") + e.what());
@@ -192,6 +208,10 @@ Campaign::Campaign(io::ExperimentConfig cfg, CampaignOptions options,
   reference_ = io::make_reference(cfg_);
   io::check_reference_start(*reference_, cfg_);
   lqr_ = make_lqr(cfg_, trim_);
+  if (cfg_.mpc.latency_mode == "measured")
+    throw io::ConfigError(
+        "mpc.latency: \"measured\" paces a flight against the clock (spiral_sim); a campaign's "
+        "runs must be reproducible from their seeds: use \"zero\" or a number of seconds");
   (void)make_mpc(cfg_, trim_, *reference_, lqr_.get());  // throws now, not in every flight
   if (std::find(opt_.controllers.begin(), opt_.controllers.end(), ControllerKind::kIlqr) !=
       opt_.controllers.end()) {
@@ -282,6 +302,13 @@ RunRecord Campaign::fly_seed(int run, std::uint64_t seed, ControllerKind kind,
           rec.plan_min_tension_n =
               cfg_.constraints.min_tension - mpc->stats().plan_constraint_max[0];
         }
+        const MpcStats& ms = mpc->stats();
+        rec.latency_mode = cfg_.mpc.latency_mode;
+        rec.replan_latency_ms_median = 1e3 * ms.latency.quantile(0.5);
+        rec.replan_latency_ms_max = 1e3 * ms.latency.max;
+        rec.plan_age_ms_max = 1e3 * ms.plan_age_max_s;
+        rec.late_plans = static_cast<long>(ms.late_plans);
+        rec.max_command_step_rad_s = ms.max_command_step;
         break;
       }
     }
@@ -510,7 +537,9 @@ std::string runs_csv(const nlohmann::json& manifest, const std::vector<RunRecord
         "quad1_mass_factor,quad2_mass_factor,quad1_inertia_factor,quad2_inertia_factor,"
         "k_thrust_factor,k_moment_factor,wind_x_m_s,wind_y_m_s,wind_speed_m_s,"
         "gust_amplitude_m_s,noise_scale,delay_steps,rotor_tau_s,offset_position_m,"
-        "offset_angle_max_deg,plan_max_constraint_violation,plan_min_tension_n\n";
+        "offset_angle_max_deg,plan_max_constraint_violation,plan_min_tension_n,latency_mode,"
+        "replan_latency_ms_median,replan_latency_ms_max,plan_age_ms_max,late_plans,"
+        "max_command_step_rad_s\n";
   char buf[64];
   const auto g = [&](double v) {
     std::snprintf(buf, sizeof buf, "%.9g", v);
@@ -532,7 +561,10 @@ std::string runs_csv(const nlohmann::json& manifest, const std::vector<RunRecord
        << g(d.gust_amplitude_m_s) << ',' << g(d.noise_scale) << ',' << d.delay_steps << ','
        << g(d.rotor_tau_s) << ',' << g(d.offset_position_m) << ','
        << g(d.offset_angle_max_abs_rad / kDegToRad) << ',' << g(r.plan_max_constraint_violation)
-       << ',' << g(r.plan_min_tension_n) << '\n';
+       << ',' << g(r.plan_min_tension_n) << ',' << r.latency_mode << ','
+       << g(r.replan_latency_ms_median) << ',' << g(r.replan_latency_ms_max) << ','
+       << g(r.plan_age_ms_max) << ',' << r.late_plans << ',' << g(r.max_command_step_rad_s)
+       << '\n';
   }
   return os.str();
 }

@@ -84,6 +84,16 @@ struct RunRecord {
   /// the lowest rope tension of a plan's knots
   double plan_max_constraint_violation = std::numeric_limits<double>::quiet_NaN();
   double plan_min_tension_n = std::numeric_limits<double>::quiet_NaN();
+  /// MPC timing ([mpc] latency; NaN/empty for the LQR and the iLQR; deterministic: the
+  /// modelled latency, not a wall time): the latency mode, the modelled replan latency
+  /// (median and max), the oldest plan flown (t - its measurement's t), plans refused late,
+  /// the largest command change of a control period
+  std::string latency_mode;
+  double replan_latency_ms_median = std::numeric_limits<double>::quiet_NaN();
+  double replan_latency_ms_max = std::numeric_limits<double>::quiet_NaN();
+  double plan_age_ms_max = std::numeric_limits<double>::quiet_NaN();
+  long late_plans = 0;
+  double max_command_step_rad_s = std::numeric_limits<double>::quiet_NaN();
 };
 
 nlohmann::json to_json(const RunRecord& r);

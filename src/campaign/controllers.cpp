@@ -133,6 +133,11 @@ std::unique_ptr<SlungLoadMpc> make_mpc(const io::ExperimentConfig& c, const trim
   mo.disturbance_max_force = ms.disturbance_max_force;
   mo.disturbance_delay_steps = ms.disturbance_delay_steps;
   mo.disturbance_rotor_time_constant = ms.disturbance_rotor_time_constant;
+  // [mpc] latency: zero and fixed are modelled inline (deterministic); measured needs the
+  // replanner on its own thread (the caller's MpcReplanThread) and a paced flight
+  mo.execution = ms.latency_mode == "measured" ? MpcExecution::kExternal : MpcExecution::kInline;
+  mo.latency = ms.latency_mode == "fixed" ? ms.latency : 0.0;
+  mo.interpolate_controls = ms.interpolate_controls;
   auto mpc = std::make_unique<SlungLoadMpc>(knot_model, mo);
   if (!mpc->valid()) throw SetupError("mpc: invalid options");
   if (!mpc->set_weights(Q, R, Qf)) throw SetupError("mpc: invalid weights");

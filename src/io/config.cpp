@@ -228,7 +228,7 @@ ExperimentConfig from_table(const toml::table& root, const std::filesystem::path
                {"horizon", "knot_dt", "replan_period", "iterations", "discretisation",
                 "reference_shape", "payload_position_weight", "estimate_disturbance",
                 "disturbance_time_constant", "disturbance_max_force", "disturbance_delay_steps",
-                "disturbance_rotor_time_constant"});
+                "disturbance_rotor_time_constant", "latency", "interpolate_controls"});
     read(*t, p, "horizon", c.mpc.horizon);
     read(*t, p, "knot_dt", c.mpc.knot_dt);
     read(*t, p, "replan_period", c.mpc.replan_period);
@@ -241,6 +241,15 @@ ExperimentConfig from_table(const toml::table& root, const std::filesystem::path
     read(*t, p, "disturbance_max_force", c.mpc.disturbance_max_force);
     read(*t, p, "disturbance_delay_steps", c.mpc.disturbance_delay_steps);
     read(*t, p, "disturbance_rotor_time_constant", c.mpc.disturbance_rotor_time_constant);
+    read(*t, p, "interpolate_controls", c.mpc.interpolate_controls);
+    if (const toml::node* n = t->get("latency")) {
+      if (n->is_string())
+        set_latency(c.mpc, *n->value<std::string>(), p + "latency");
+      else if (n->is_number())
+        set_fixed_latency(c.mpc, *n->value<double>(), p + "latency");
+      else
+        fail(p + "latency", "expected \"zero\", \"measured\" or a number of seconds" + where(*n));
+    }
   }
   if (const auto* t = sub(root, "", "constraints")) {
     const std::string p = "constraints.";
@@ -506,6 +515,31 @@ toml::table parse_text(std::string_view text, const std::string& source) {
 
 }  // namespace
 
+void set_fixed_latency(MpcSettings& m, double seconds, const std::string& key) {
+  if (!(std::isfinite(seconds) && seconds >= 0.0 && seconds <= 1.0))
+    fail(key, "must be in [0, 1] s, got " + std::to_string(seconds));
+  m.latency_mode = seconds == 0.0 ? "zero" : "fixed";
+  m.latency = seconds;
+}
+
+void set_latency(MpcSettings& m, const std::string& spec, const std::string& key) {
+  if (spec == "zero" || spec == "measured") {
+    m.latency_mode = spec;
+    m.latency = 0.0;
+    return;
+  }
+  double v = 0.0;
+  std::size_t used = 0;
+  try {
+    v = std::stod(spec, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used == 0 || used != spec.size())
+    fail(key, "expected \"zero\", \"measured\" or a number of seconds, got \"" + spec + "\"");
+  set_fixed_latency(m, v, key);
+}
+
 ExperimentConfig load_config(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   toml::table root;
@@ -633,6 +667,12 @@ void validate(const ExperimentConfig& c) {
               c.mpc.disturbance_delay_steps <= kMaxObserverDelaySteps,
           "mpc.disturbance_delay_steps",
           "must be in [0, " + std::to_string(kMaxObserverDelaySteps) + "]");
+  require(c.mpc.latency_mode == "zero" || c.mpc.latency_mode == "fixed" ||
+              c.mpc.latency_mode == "measured",
+          "mpc.latency", "expected \"zero\", \"measured\" or a number of seconds");
+  require(std::isfinite(c.mpc.latency) && c.mpc.latency >= 0.0 && c.mpc.latency <= 1.0 &&
+              (c.mpc.latency_mode == "fixed" || c.mpc.latency == 0.0),
+          "mpc.latency", "must be in [0, 1] s");
   require(std::isfinite(c.mpc.disturbance_rotor_time_constant) &&
               c.mpc.disturbance_rotor_time_constant >= 0.0 &&
               c.mpc.disturbance_rotor_time_constant <= 1.0,
@@ -700,7 +740,10 @@ nlohmann::json to_json(const ExperimentConfig& c) {
               {"disturbance_time_constant", c.mpc.disturbance_time_constant},
               {"disturbance_max_force", c.mpc.disturbance_max_force},
               {"disturbance_delay_steps", c.mpc.disturbance_delay_steps},
-              {"disturbance_rotor_time_constant", c.mpc.disturbance_rotor_time_constant}};
+              {"disturbance_rotor_time_constant", c.mpc.disturbance_rotor_time_constant},
+              {"latency", c.mpc.latency_mode == "fixed" ? nlohmann::json(c.mpc.latency)
+                                                        : nlohmann::json(c.mpc.latency_mode)},
+              {"interpolate_controls", c.mpc.interpolate_controls}};
   j["constraints"] = {{"enabled", c.constraints.enabled},
                       {"min_tension", c.constraints.min_tension},
                       {"max_tilt_deg", c.constraints.max_tilt_deg},

@@ -67,7 +67,21 @@ struct MpcSettings {
   double disturbance_max_force = 3.0;      ///< [N] bound on each estimated force, > 0
   int disturbance_delay_steps = 0;         ///< the observer's assumed command delay [dt]
   double disturbance_rotor_time_constant = 0.0;  ///< [s] its assumed rotor lag
+  /// [mpc] latency: "zero" (the plan flown from its own measurement's instant), a number of
+  /// seconds ("fixed": each plan published that long after its measurement, deterministic),
+  /// or "measured" (the replanner on its own thread beside the feedback, the flight paced
+  /// against the clock: spiral_sim only). mpc.hpp MpcOptions::latency.
+  std::string latency_mode = "zero";
+  double latency = 0.0;  ///< [s] latency_mode "fixed"
+  /// interpolate the plan's controls inside a knot (MpcOptions::interpolate_controls)
+  bool interpolate_controls = false;
 };
+
+/// Sets m.latency_mode and m.latency from "zero", "measured" or a number of seconds in
+/// [0, 1] (0: "zero"); throws ConfigError naming `key` otherwise.
+void set_latency(MpcSettings& m, const std::string& spec, const std::string& key);
+/// The same for a number of seconds (the TOML number form).
+void set_fixed_latency(MpcSettings& m, double seconds, const std::string& key);
 
 /// [constraints]: the stage constraints of the planning controllers (the MPC and the offline
 /// iLQR; slung_load_constraints.hpp). The LQR has none. Off by default: in the figure-eight

@@ -241,7 +241,12 @@ class BasicSlungLoadDiscrete {
   const ExternalForces<S>& external_forces() const noexcept { return ext_; }
 
   /// x_next = the discrete step from (x, u) (below the class, as the linearisations).
-  void step(const StateVec& x, const InputVec& u, StateVec& x_next) const;
+  void step(const StateVec& x, const InputVec& u, StateVec& x_next) const {
+    step_for(x, u, dt_, x_next);
+  }
+  /// x_next after a step of length dt (> 0; not necessarily the model's period) by the same
+  /// method and forces: the MPC's prediction over its compute latency (mpc.hpp).
+  void step_for(const StateVec& x, const InputVec& u, double dt, StateVec& x_next) const;
 
   /// x_next and the exact Jacobians of step(): A = dx_next/dx, B = dx_next/du.
   void linearize(const StateVec& x, const InputVec& u, StateVec& x_next, StateMat& A,
@@ -419,9 +424,9 @@ class BasicSlungLoadDiscrete {
 // instantiate them (nor the model's dynamics under them) for the instances compiled once in
 // the build's slungload_instances library.
 template <typename S>
-void BasicSlungLoadDiscrete<S>::step(const StateVec& x, const InputVec& u,
-                                     StateVec& x_next) const {
-  const S h = static_cast<S>(dt_);
+void BasicSlungLoadDiscrete<S>::step_for(const StateVec& x, const InputVec& u, double dt,
+                                         StateVec& x_next) const {
+  const S h = static_cast<S>(dt);
   if (method_ == DiscreteMethod::kRk4) {
     if (has_ext_)
       rk4_step<S>(params_, x, u, ext_, h, x_next);

@@ -1,0 +1,150 @@
+#pragma once
+// The hand-over between a replanner and a feedback that must never wait: a single-writer,
+// single-reader triple buffer (lock-free and wait-free on both sides), and the MPC's plan as
+// the value it carries.
+//
+// Three slots: the writer owns one (back), the reader one (front), and the third (middle) is
+// exchanged through one atomic byte that also carries a "new" bit:
+//   writer:  fill back();  publish():  back <-> middle (new bit set)
+//   reader:  acquire():    if the new bit is set, front <-> middle (bit cleared)
+// Each side touches only the slot it owns, so the reader always sees one whole value, never
+// a half-written one, and neither side ever blocks, retries or waits for the other (the
+// newest published value wins; one the reader never acquired is overwritten). The two
+// exchanges are acq_rel: everything the writer wrote into a slot before publish() is visible
+// to the reader after the acquire() that takes it, and the reader's last reads of the slot it
+// gives back happen before the writer can write it again.
+//
+// The writer may also read the value it published last (published()): that slot is either
+// the middle or the reader's front, and nobody writes it until the writer's own next
+// publish() hands it back: the MPC's replanner warm-starts from it without a fourth copy.
+//
+// On a microcontroller the feedback (a timer interrupt) and the replanner (the main loop) use
+// it the same way: a byte exchange is lock-free on every target with LDREXB/STREXB or an
+// equivalent (static_assert below), so an interrupt can never deadlock on it.
+#include <atomic>
+#include <cstddef>
+#include <cstdint>
+#include <limits>
+
+#include "slungload/solvers/storage.hpp"
+
+namespace slungload {
+
+template <class T>
+class TripleBuffer {
+ public:
+  static_assert(std::atomic<std::uint8_t>::is_always_lock_free,
+                "the plan exchange needs a lock-free byte exchange");
+
+  TripleBuffer() = default;
+  TripleBuffer(const TripleBuffer&) = delete;
+  TripleBuffer& operator=(const TripleBuffer&) = delete;
+
+  /// Set-up (neither side running): every slot, e.g. to size the storage of each.
+  T& slot(int i) noexcept { return slots_[i]; }
+  const T& slot(int i) const noexcept { return slots_[i]; }
+  /// Forgets what was published (neither side running).
+  void reset() noexcept {
+    back_ = 0;
+    middle_.store(1, std::memory_order_relaxed);
+    front_ = 2;
+    published_ = kNone;
+    has_front_ = false;
+  }
+
+  // ---- the writer ---------------------------------------------------------------------------
+  T& back() noexcept { return slots_[back_]; }
+  /// Hands back() to the reader; the writer gets a free slot as its new back().
+  void publish() noexcept {
+    published_ = back_;
+    const std::uint8_t old =
+        middle_.exchange(static_cast<std::uint8_t>(back_ | kNew), std::memory_order_acq_rel);
+    back_ = static_cast<std::uint8_t>(old & kIndex);
+  }
+  /// The value published last (writer side only); has_published() first.
+  bool has_published() const noexcept { return published_ != kNone; }
+  const T& published() const noexcept { return slots_[published_ == kNone ? 0 : published_]; }
+
+  // ---- the reader ---------------------------------------------------------------------------
+  /// Takes the newest published value into front() when there is one; true when it did.
+  bool acquire() noexcept {
+    if ((middle_.load(std::memory_order_acquire) & kNew) == 0) return false;
+    const std::uint8_t old = middle_.exchange(front_, std::memory_order_acq_rel);
+    front_ = static_cast<std::uint8_t>(old & kIndex);
+    has_front_ = true;
+    return true;
+  }
+  /// Whether front() holds a published value (after the first successful acquire()).
+  bool has_front() const noexcept { return has_front_; }
+  const T& front() const noexcept { return slots_[front_]; }
+
+ private:
+  static constexpr std::uint8_t kIndex = 0x3, kNew = 0x4, kNone = 0xff;
+  T slots_[3];
+  std::uint8_t back_ = 0;      // writer's
+  std::uint8_t published_ = kNone;  // writer's
+  std::atomic<std::uint8_t> middle_{1};
+  std::uint8_t front_ = 2;     // reader's
+  bool has_front_ = false;     // reader's
+};
+
+/// One plan of the MPC: H knots of period h from t_start, the states x*_0 .. x*_H, the controls
+/// u*_i and the feedback gains K_i (the law u = u*(t) + K_i (x - x*(t)), mpc.hpp), and where it
+/// came from. A value: the replanner writes it, the feedback reads it (TripleBuffer).
+template <class StateVec, class InputVec, class GainMat, int kMaxKnots>
+struct MpcPlan {
+  static constexpr int kStateKnots = kMaxKnots > 0 ? kMaxKnots + 1 : 0;
+  KnotArray<StateVec, kStateKnots> x;
+  KnotArray<InputVec, kMaxKnots> u;
+  KnotArray<GainMat, kMaxKnots> K;
+  double t_start = 0.0;     ///< [s] the time of knot 0 (the measurement's + the latency)
+  double t_measured = 0.0;  ///< [s] the measurement it was planned from
+  /// The feedback's call count at which the plan starts (the request's + the latency in
+  /// control periods, modulo 2^32): a plan published after it is late (refused).
+  std::uint32_t start_tick = 0;
+  std::int64_t seq = 0;     ///< 1, 2, ... in the order the replanner published them
+
+  void assign(int horizon) {
+    x.assign(static_cast<std::size_t>(horizon + 1), StateVec::Zero());
+    u.assign(static_cast<std::size_t>(horizon), InputVec::Zero());
+    K.assign(static_cast<std::size_t>(horizon), GainMat::Zero());
+  }
+  std::size_t heap_bytes() const { return x.heap_bytes() + u.heap_bytes() + K.heap_bytes(); }
+};
+
+/// A histogram of latencies with fixed bins (no allocation): the median to a bin's width, the
+/// exact maximum.
+struct LatencyHistogram {
+  static constexpr int kBins = 256;
+  static constexpr double kBinWidth = 1e-4;  ///< [s]: 0 .. 25.6 ms, the last bin open above
+  std::uint32_t count[kBins] = {};
+  std::int64_t n = 0;
+  double max = 0.0;
+  double sum = 0.0;
+
+  void add(double seconds) noexcept {
+    if (!(seconds >= 0.0)) seconds = 0.0;
+    double b = seconds / kBinWidth;
+    int i = b >= static_cast<double>(kBins - 1) ? kBins - 1 : static_cast<int>(b);
+    ++count[i];
+    ++n;
+    sum += seconds;
+    if (seconds > max) max = seconds;
+  }
+  /// The quantile q (0..1) to the upper edge of its bin (the exact max for the top); 0 if empty.
+  double quantile(double q) const noexcept {
+    if (n == 0) return 0.0;
+    const double target = q * static_cast<double>(n);
+    std::int64_t c = 0;
+    for (int i = 0; i < kBins; ++i) {
+      c += count[i];
+      if (static_cast<double>(c) >= target && count[i] > 0) {
+        const double edge = static_cast<double>(i + 1) * kBinWidth;
+        return edge < max ? edge : max;
+      }
+    }
+    return max;
+  }
+};
+
+}  // namespace slungload

@@ -1,0 +1,261 @@
+// The MPC's replanner on its own thread (mpc_thread.hpp) beside the feedback, and the triple
+// buffer between them (plan_exchange.hpp). Built and run in the normal test build and, by
+// scripts/tsan.sh, under ThreadSanitizer (any report fails the run): the threads really run
+// side by side here, the flights are paced against the clock.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <cstdint>
+#include <cstdio>
+#include <memory>
+#include <thread>
+#include <vector>
+
+#include "slungload/closed_loop/closed_loop.hpp"
+#include "slungload/closed_loop/discrete_plant.hpp"
+#include "slungload/closed_loop/real_time.hpp"
+#include "slungload/control/mpc.hpp"
+#include "slungload/control/mpc_thread.hpp"
+#include "slungload/control/plan_exchange.hpp"
+#include "slungload/reference/reference_paths.hpp"
+
+#include "support/mpc_fixture.hpp"
+
+namespace {
+using namespace slungload;
+using SlMpc = Mpc<SlungLoadDiscrete>;
+using Fixture = slungload::test::MpcFixture;
+using WallClock = std::chrono::steady_clock;
+
+struct Payload {
+  std::int64_t seq = 0;
+  std::int64_t words[255] = {};
+};
+
+TEST(TripleBuffer, TheReaderAlwaysSeesOneWholeValueAndTheNewest) {
+  // The writer publishes values whose 256 words all hold its sequence number; the reader
+  // acquires as fast as it can. A torn read (a slot written while read) shows words that
+  // disagree; a reordering shows a sequence going back. Under TSan a race is also a report.
+  TripleBuffer<Payload> tb;
+  constexpr std::int64_t kValues = 200000;
+  std::atomic<bool> done{false};
+  std::thread writer([&] {
+    for (std::int64_t s = 1; s <= kValues; ++s) {
+      Payload& p = tb.back();
+      p.seq = s;
+      for (std::int64_t& w : p.words) w = s;
+      tb.publish();
+      // the writer may read what it published last (the MPC's warm start)
+      if (tb.published().seq != s) std::abort();
+    }
+    done.store(true);
+  });
+  std::int64_t last = 0, acquired = 0, torn = 0, backwards = 0;
+  while (true) {
+    const bool finished = done.load();
+    if (tb.acquire()) {
+      ++acquired;
+      const Payload& p = tb.front();
+      for (std::int64_t w : p.words) torn += w != p.seq ? 1 : 0;
+      backwards += p.seq <= last ? 1 : 0;
+      last = p.seq;
+    }
+    if (finished && !tb.acquire()) break;
+  }
+  writer.join();
+  if (tb.acquire()) last = tb.front().seq;
+  std::printf("%lld values published, %lld acquired, last %lld\n",
+              static_cast<long long>(kValues), static_cast<long long>(acquired),
+              static_cast<long long>(last));
+  EXPECT_EQ(torn, 0);
+  EXPECT_EQ(backwards, 0);
+  EXPECT_EQ(last, kValues);  // the newest always arrives
+  EXPECT_GT(acquired, 0);
+}
+
+TEST(TripleBuffer, OneThreadSeesTheProtocol) {
+  TripleBuffer<int> tb;
+  EXPECT_FALSE(tb.acquire());
+  EXPECT_FALSE(tb.has_front());
+  EXPECT_FALSE(tb.has_published());
+  tb.back() = 1;
+  tb.publish();
+  tb.back() = 2;
+  tb.publish();  // 1 is overwritten unread
+  EXPECT_EQ(tb.published(), 2);
+  EXPECT_TRUE(tb.acquire());
+  EXPECT_EQ(tb.front(), 2);
+  EXPECT_FALSE(tb.acquire());  // nothing new
+  EXPECT_EQ(tb.front(), 2);
+  tb.back() = 3;
+  tb.publish();
+  EXPECT_EQ(tb.front(), 2);  // until the reader acquires, it keeps its value
+  EXPECT_TRUE(tb.acquire());
+  EXPECT_EQ(tb.front(), 3);
+}
+
+/// A paced flight: the feedback at 1 kHz on the wall clock in this thread, the plant a discrete
+/// model; returns the statuses' counts and the final payload error.
+struct PacedResult {
+  int ok = 0, fallback = 0, failed = 0;
+  double final_error_m = 0.0;
+  std::vector<float> call_us;
+};
+
+template <class Hook>
+PacedResult fly_paced(const Fixture& f, SlMpc& mpc, const PayloadReference& ref,
+                      const VectorX& x0, int steps, Hook&& hook) {
+  DiscretePlant<SlungLoadDiscrete> plant(f.plant_model);
+  EXPECT_TRUE(plant.reset(0.0, x0).ok());
+  PacedResult r;
+  r.call_us.reserve(static_cast<std::size_t>(steps));
+  VectorU u;
+  PayloadSample s;
+  const WallClock::time_point start = WallClock::now();
+  for (int k = 0; k < steps; ++k) {
+    std::this_thread::sleep_until(start + std::chrono::microseconds(1000 * k));
+    hook(k);
+    const double t = k * 1e-3;
+    const WallClock::time_point c0 = WallClock::now();
+    const ControlStatus st = mpc.control(t, plant.state(), f.tr.x, u);
+    r.call_us.push_back(
+        static_cast<float>(std::chrono::duration<double, std::micro>(WallClock::now() - c0).count()));
+    r.ok += st == ControlStatus::kOk || st == ControlStatus::kLimited ? 1 : 0;
+    r.fallback += st == ControlStatus::kFallback ? 1 : 0;
+    r.failed += st == ControlStatus::kFailed ? 1 : 0;
+    EXPECT_TRUE(plant.advance(u, 1e-3).ok()) << t;
+  }
+  ref.sample(steps * 1e-3, s);
+  r.final_error_m = std::sqrt(std::pow(plant.state()(x_pos(qi::kXP)) - s.position(0), 2) +
+                              std::pow(plant.state()(x_pos(qi::kYP)) - s.position(1), 2) +
+                              std::pow(plant.state()(x_pos(qi::kZP)) - s.position(2), 2));
+  return r;
+}
+
+double quantile(std::vector<float> v, double q) {
+  if (v.empty()) return 0.0;
+  std::size_t i = static_cast<std::size_t>(q * static_cast<double>(v.size()));
+  if (i >= v.size()) i = v.size() - 1;
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(i), v.end());
+  return static_cast<double>(v[i]);
+}
+
+MpcOptions threaded_options() {
+  MpcOptions o;
+  o.horizon = 30;
+  o.execution = MpcExecution::kExternal;
+  o.latency = 0.0;  // the measured estimate
+  o.cold_start_iterations = 5;
+  return o;
+}
+
+TEST(MpcThreads, TheFeedbackFliesThePlansOfAReplannerBesideIt) {
+  // Hover from a 5 cm offset for 1.5 s with the replanner on its own thread: plans arrive
+  // and are flown (most calls kOk), the offset is taken out, the feedback's call stays a
+  // gain product (never a replan: compare its max with a replan's time).
+  Fixture f;
+  const HoverReference hover(Vector3(0.0, 0.0, 1.0));
+  auto mpc = f.make_mpc(hover, threaded_options());
+  VectorX x0 = f.tr.x;
+  x0(x_pos(qi::kXP)) += 0.05;
+  MpcReplanThread<SlMpc> replanner(*mpc);
+  ASSERT_TRUE(replanner.start());
+  EXPECT_FALSE(replanner.start());  // once
+  const PacedResult r = fly_paced(f, *mpc, hover, x0, 1500, [](int) {});
+  replanner.stop();
+  const MpcStats& st = mpc->stats();
+  std::printf("threaded hover: %lld replans (%lld failed, %lld late), %lld plans flown, "
+              "latency median %.2f ms max %.2f ms, replan median %.2f ms; feedback call "
+              "median %.1f us p99 %.1f us max %.1f us; %d ok, %d fallback; final error %.4f m\n",
+              static_cast<long long>(st.replans), static_cast<long long>(st.failed_replans),
+              static_cast<long long>(st.late_plans), static_cast<long long>(st.plans_received),
+              1e3 * st.latency.quantile(0.5), 1e3 * st.latency.max,
+              1e3 * st.replan_time.quantile(0.5), quantile(r.call_us, 0.5),
+              quantile(r.call_us, 0.99), quantile(r.call_us, 1.0), r.ok, r.fallback,
+              r.final_error_m);
+  EXPECT_EQ(r.failed, 0);
+  EXPECT_GE(st.replans, 10);
+  EXPECT_GE(st.plans_received, 5);
+  EXPECT_EQ(st.replans, replanner.replans());
+  EXPECT_LE(st.plans_received, st.replans - st.failed_replans - st.late_plans);
+  EXPECT_GT(r.ok, 500);
+  EXPECT_LT(r.final_error_m, 0.02);
+  EXPECT_EQ(st.requests, 150);
+}
+
+TEST(MpcThreads, AStarvedReplannerLeavesTheFallbackFlyingAndTheFirstPlanInTimeRecovers) {
+  // 0 - 0.3 s: no replanner (starved): every call kFallback (the LQR), no plan.
+  // 0.3 s: the replanner starts; by 1.0 s plans are flown again.
+  // 1.0 s: it stops; the last plan covers 0.3 s more (30 knots of 10 ms), then the LQR again.
+  Fixture f;
+  const HoverReference hover(Vector3(0.0, 0.0, 1.0));
+  auto mpc = f.make_mpc(hover, threaded_options());
+  VectorX x0 = f.tr.x;
+  x0(x_pos(qi::kXP)) += 0.05;
+  MpcReplanThread<SlMpc> replanner(*mpc);
+  bool had_plan_before_start = false;
+  const PacedResult r = fly_paced(f, *mpc, hover, x0, 1800, [&](int k) {
+    if (k == 300) {
+      had_plan_before_start = mpc->has_plan();
+      ASSERT_TRUE(replanner.start());
+    }
+    if (k == 1000) replanner.stop();
+  });
+  const MpcStats& st = mpc->stats();
+  std::printf("starved: %lld replans, %lld plans flown, %d ok, %d fallback, final error %.4f m\n",
+              static_cast<long long>(st.replans), static_cast<long long>(st.plans_received), r.ok,
+              r.fallback, r.final_error_m);
+  EXPECT_FALSE(had_plan_before_start);
+  EXPECT_EQ(r.failed, 0);
+  EXPECT_GE(st.plans_received, 3);  // it recovered
+  // the starved 0.3 s and the 0.5 s after the last plan's end at least: fallback
+  EXPECT_GE(r.fallback, 300 + 400);
+  EXPECT_GT(r.ok, 100);
+  EXPECT_LT(r.final_error_m, 0.05);  // the LQR holds it after the plans end
+}
+
+TEST(MpcThreads, RunClosedLoopPacedByTheClock) {
+  // The library's runner with the pacer (real_time.hpp) and the replanner beside it: the same
+  // flight a flight stack makes, through the observers; the metrics' step times are the
+  // feedback's.
+  Fixture f;
+  const HoverReference hover(Vector3(0.0, 0.0, 1.0));
+  auto mpc = f.make_mpc(hover, threaded_options());
+  DiscretePlant<SlungLoadDiscrete> plant(f.plant_model);
+  VectorX x0 = f.tr.x;
+  x0(x_pos(qi::kYP)) -= 0.05;
+  ClosedLoopOptions o;
+  o.duration = 1.0;
+  MetricsObserver metrics(0.5);
+  RealTimePacer pacer;
+  MpcReplanThread<SlMpc> replanner(*mpc);
+  ASSERT_TRUE(replanner.start());
+  const WallClock::time_point w0 = WallClock::now();
+  const auto res = run_closed_loop(plant, *mpc, hover, f.tr.x, x0, f.tr.u, o, {&metrics, &pacer});
+  const double wall = std::chrono::duration<double>(WallClock::now() - w0).count();
+  replanner.stop();
+  const ClosedLoopMetrics& m = metrics.metrics();
+  std::printf("paced run: %.3f s of wall time for 1 s, %ld overruns; feedback median %.1f us "
+              "p99 %.1f us max %.1f us; final rms %.4f m; %lld plans\n",
+              wall, pacer.overruns(), m.step_time_us_median, m.step_time_us_p99,
+              m.step_time_us_max, m.final_rms_error_m,
+              static_cast<long long>(mpc->stats().plans_received));
+  // the oracle: the same flight with the replans inline at zero latency, unpaced
+  auto inline_mpc = f.make_mpc(hover, [] {
+    MpcOptions io = threaded_options();
+    io.execution = MpcExecution::kInline;
+    return io;
+  }());
+  MetricsObserver m0(0.5);
+  ASSERT_TRUE(run_closed_loop(plant, *inline_mpc, hover, f.tr.x, x0, f.tr.u, o, {&m0}).ok());
+  std::printf("the same inline at zero latency: final rms %.4f m\n", m0.metrics().final_rms_error_m);
+  ASSERT_TRUE(res.ok());
+  EXPECT_GE(wall, 0.99);  // paced: not faster than the clock
+  EXPECT_GE(mpc->stats().plans_received, 5);
+  EXPECT_LT(m.final_rms_error_m, 1.5 * m0.metrics().final_rms_error_m + 0.005);
+}
+}  // namespace
