@@ -355,8 +355,8 @@ nlohmann::json run_mpc(const Setup& s, io::OutputStage& out) {
   const io::MpcSettings& ms = s.cfg.mpc;
   const DiscreteMethod method = ms.discretisation == "rk4" ? DiscreteMethod::kRk4
                                                            : DiscreteMethod::kSemiImplicitEuler;
-  const std::unique_ptr<SlungLoadLqr> lqr = campaign::make_lqr(s.cfg, s.trim);
-  const std::unique_ptr<SlungLoadMpc> mpc = campaign::make_mpc(s.cfg, s.trim, *s.reference, lqr.get());
+  const auto owner = campaign::make_mpc(s.cfg, s.trim, *s.reference);
+  SlungLoadMpc* const mpc = &owner->mpc();
   std::fprintf(stderr, "mpc: %d knots of %g s (%g s ahead, %s), replanning every %g s with %d "
                "iteration(s), %s reference, workspace %.1f kB\n", ms.horizon, ms.knot_dt,
                ms.horizon * ms.knot_dt, to_string(method), ms.replan_period, ms.iterations,
@@ -364,7 +364,7 @@ nlohmann::json run_mpc(const Setup& s, io::OutputStage& out) {
   const bool threaded = ms.latency_mode == "measured";
   Flight f;
   RealTimePacer pacer;
-  TimedMpc c{mpc.get(), {}};
+  TimedMpc c{mpc, {}};
   if (threaded) {
     // the replanner on its own thread, the flight paced against the clock: the feedback's
     // call times are the flight stack's, the plans arrive after their real compute time

@@ -331,6 +331,36 @@ TEST(ConfigConstraints, AreReadAndBadValuesNameTheKey) {
   EXPECT_TRUE(contains(e, "min_tensoin")) << e;
 }
 
+TEST(ConfigMpcLatency, TheThreeModesAreReadAndBadValuesNameTheKey) {
+  ExperimentConfig c = slungload::io::parse_config("[mpc]\nlatency = 0.008\n");
+  EXPECT_EQ(c.mpc.latency_mode, "fixed");
+  EXPECT_EQ(c.mpc.latency, 0.008);
+  EXPECT_EQ(to_json(c).at("mpc").at("latency").get<double>(), 0.008);
+  c = slungload::io::parse_config("[mpc]\nlatency = \"measured\"\ninterpolate_controls = true\n");
+  EXPECT_EQ(c.mpc.latency_mode, "measured");
+  EXPECT_TRUE(c.mpc.interpolate_controls);
+  EXPECT_EQ(to_json(c).at("mpc").at("latency").get<std::string>(), "measured");
+  EXPECT_EQ(slungload::io::parse_config("[mpc]\nlatency = 0\n").mpc.latency_mode, "zero");
+  EXPECT_EQ(slungload::io::parse_config("").mpc.latency_mode, "zero");  // the default
+  for (const char* v : {"-0.001", "2.0", "nan", "inf", "\"fast\"", "true"}) {
+    const std::string e = load_error(std::string("[mpc]\nlatency = ") + v + "\n");
+    EXPECT_TRUE(contains(e, "mpc.latency:")) << v << ": " << e;
+  }
+  // the command line's form (spiral_sim --mpc-latency)
+  slungload::io::MpcSettings m;
+  slungload::io::set_latency(m, "0.0025", "--mpc-latency");
+  EXPECT_EQ(m.latency_mode, "fixed");
+  EXPECT_EQ(m.latency, 0.0025);
+  for (const char* v : {"", "8ms", "0.008x", "-1", "nan", "Measured"}) {
+    try {
+      slungload::io::set_latency(m, v, "--mpc-latency");
+      ADD_FAILURE() << "accepted '" << v << "'";
+    } catch (const slungload::io::ConfigError& ex) {
+      EXPECT_TRUE(contains(ex.what(), "--mpc-latency")) << ex.what();
+    }
+  }
+}
+
 TEST(ConfigNewKeys, Figure8ValuesAreChecked) {
   for (const char* key : {"peak_speed", "peak_acceleration"})
     for (const char* v : {"0.0", "-1.0", "nan", "inf"}) {

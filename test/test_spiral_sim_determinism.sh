@@ -31,7 +31,8 @@ for ref in spiral figure8; do
     fail "$ref: the two runs differ: $(head -c 2000 "$dir/${ref}.diff")"
   for key in wall_time_s solve_time_s step_time_us_median step_time_us_p99 step_time_us_max \
              replan_time_us_median replan_time_us_p99 replan_time_us_max deadline_misses \
-             peak_memory_mb time_s; do
+             peak_memory_mb time_s feedback_time_us_median feedback_time_us_p99 \
+             feedback_time_us_max real_time_overruns; do
     grep -l "\"$key\"" "$dir/${ref}_1"/*.json > /dev/null 2>&1 &&
       fail "$ref: --no-timing left \"$key\" in $(grep -l "\"$key\"" "$dir/${ref}_1"/*.json | tr '\n' ' ')"
   done

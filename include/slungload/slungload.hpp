@@ -38,6 +38,7 @@
 #include "slungload/control/disturbance_observer.hpp"
 #include "slungload/control/plan_exchange.hpp"
 #include "slungload/control/mpc.hpp"
+#include "slungload/control/mpc_setup.hpp"
 // (control/mpc_thread.hpp, the replanner on a std::thread, is host-only and not included:
 // a bare-metal build has no threads)
 

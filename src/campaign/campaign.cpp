@@ -212,7 +212,7 @@ Campaign::Campaign(io::ExperimentConfig cfg, CampaignOptions options,
     throw io::ConfigError(
         "mpc.latency: \"measured\" paces a flight against the clock (spiral_sim); a campaign's "
         "runs must be reproducible from their seeds: use \"zero\" or a number of seconds");
-  (void)make_mpc(cfg_, trim_, *reference_, lqr_.get());  // throws now, not in every flight
+  (void)make_mpc(cfg_, trim_, *reference_);  // throws now, not in every flight
   if (std::find(opt_.controllers.begin(), opt_.controllers.end(), ControllerKind::kIlqr) !=
       opt_.controllers.end()) {
     if (log) log("solving the offline iLQR plan (nominal model, from the trim) over " +
@@ -291,8 +291,9 @@ RunRecord Campaign::fly_seed(int run, std::uint64_t seed, ControllerKind kind,
         break;
       }
       case ControllerKind::kMpc: {
-        auto mpc = make_mpc(cfg_, trim_, *reference_, lqr_.get());
-        FailureCountingMpc counted{mpc.get(), {}};
+        const auto owner = make_mpc(cfg_, trim_, *reference_);
+        SlungLoadMpc* const mpc = &owner->mpc();
+        FailureCountingMpc counted{mpc, {}};
         SensorNoiseDelay<FailureCountingMpc> c(counted, trim_.u, d.noise, d.delay_steps, noise_seed);
         res = fly_with(c);
         rec.failed_replans = mpc->stats().failed_replans;

@@ -104,26 +104,17 @@ std::unique_ptr<SlungLoadIlqr> solve_ilqr_plan(const io::ExperimentConfig& c,
   return solver;
 }
 
-std::unique_ptr<SlungLoadMpc> make_mpc(const io::ExperimentConfig& c, const trim::TrimResult& t,
-                                       const PayloadReference& reference,
-                                       const SlungLoadLqr* fallback) {
+MpcSetupOptions mpc_setup_options(const io::ExperimentConfig& c) {
   const io::MpcSettings& ms = c.mpc;
-  const SlungLoadDiscrete knot_model(c.params, ms.knot_dt, method_of(ms.discretisation));
-  TrackingWeights w = c.weights;  // the MPC's own payload position weight ([mpc])
-  w.payload_position = ms.payload_position_weight;
-  const MatrixXX Q = state_weight_matrix(w);
-  const Eigen::Matrix<double, kNu, kNu> R = input_weight_matrix(w);
-  MatrixXX Qf = Q;
-  {
-    auto dare = std::make_unique<SlungLoadDareSolver>();
-    auto res = std::make_unique<DareResult<kNx, kNu>>();
-    if (dare_terminal_weight(knot_model, t.x, t.u, Q, R, *dare, *res, Qf) != DareStatus::kOk)
-      throw SetupError("mpc: DARE at the knot period failed");
-  }
-  MpcOptions mo;
+  MpcSetupOptions o;
+  o.control_dt = c.dt;
+  o.knot_dt = ms.knot_dt;
+  o.discretisation = method_of(ms.discretisation);
+  o.weights = c.weights;
+  o.payload_position_weight = ms.payload_position_weight;  // the MPC's own ([mpc])
+  MpcOptions& mo = o.mpc;
   mo.horizon = ms.horizon;
   mo.replan_period = ms.replan_period;
-  mo.control_dt = c.dt;
   mo.iterations = ms.iterations;
   mo.deadline = ms.replan_period;
   mo.reference_shape = ms.reference_shape == "quasi_static" ? ReferenceShape::kQuasiStatic
@@ -138,16 +129,18 @@ std::unique_ptr<SlungLoadMpc> make_mpc(const io::ExperimentConfig& c, const trim
   mo.execution = ms.latency_mode == "measured" ? MpcExecution::kExternal : MpcExecution::kInline;
   mo.latency = ms.latency_mode == "fixed" ? ms.latency : 0.0;
   mo.interpolate_controls = ms.interpolate_controls;
-  auto mpc = std::make_unique<SlungLoadMpc>(knot_model, mo);
-  if (!mpc->valid()) throw SetupError("mpc: invalid options");
-  if (!mpc->set_weights(Q, R, Qf)) throw SetupError("mpc: invalid weights");
-  mpc->set_input_bounds(VectorU::Constant(c.params.rotor_speed_min),
-                        VectorU::Constant(c.params.rotor_speed_max));
-  if (!mpc->set_reference(reference, t.x, t.u))
-    throw SetupError("mpc: the trim is not finite (trim.x, trim.u)");
-  mpc->set_fallback(fallback);
-  add_configured_constraints(mpc->solver(), c, "mpc");
-  return mpc;
+  o.constraints = c.constraints.enabled;
+  o.constraint_spec = constraint_spec(c);
+  return o;
+}
+
+std::unique_ptr<SlungLoadMpcWithFallback> make_mpc(const io::ExperimentConfig& c,
+                                                   const trim::TrimResult& t,
+                                                   const PayloadReference& reference) {
+  MpcSetupStatus st = MpcSetupStatus::kOk;
+  auto m = make_slung_load_mpc(c.params, t.x, t.u, reference, mpc_setup_options(c), st);
+  if (st != MpcSetupStatus::kOk) throw SetupError(std::string("mpc: ") + to_string(st));
+  return m;
 }
 
 }  // namespace slungload::campaign

@@ -8,6 +8,7 @@
 #include "config.hpp"
 #include "reference_factory.hpp"
 #include "slungload/control/ilqr_warm_start.hpp"
+#include "slungload/control/mpc_setup.hpp"
 #include "slungload/solvers/slung_load_constraints.hpp"
 #include "slungload/slungload.hpp"
 #include "slungload/trim/trim.hpp"
@@ -22,6 +23,7 @@ struct SetupError : std::runtime_error {
 
 using SlungLoadIlqr = Ilqr<SlungLoadDiscrete>;
 using SlungLoadMpc = Mpc<SlungLoadDiscrete>;
+using SlungLoadMpcWithFallback = MpcWithFallback<>;
 
 /// The stage constraints of [constraints] (tilt in radians; off bounds infinite).
 SlungLoadConstraintSpec constraint_spec(const io::ExperimentConfig& c);
@@ -46,11 +48,14 @@ std::unique_ptr<SlungLoadIlqr> solve_ilqr_plan(const io::ExperimentConfig& c,
                                                IlqrProgressCallback progress = nullptr,
                                                WarmStartResult* warm_start = nullptr);
 
-/// The MPC of [mpc] on the nominal model, with its terminal weight (P_inf of the DARE at the
-/// knot period), input bounds, the reference, `fallback` (may be null; must outlive it) and
-/// the [constraints] when enabled. Throws SetupError.
-std::unique_ptr<SlungLoadMpc> make_mpc(const io::ExperimentConfig& c, const trim::TrimResult& t,
-                                       const PayloadReference& reference,
-                                       const SlungLoadLqr* fallback);
+/// The MpcSetupOptions of a configuration ([mpc], [weights], [constraints], dt).
+MpcSetupOptions mpc_setup_options(const io::ExperimentConfig& c);
+
+/// The MPC of [mpc] with its fallback LQR: the library's recommended set-up
+/// (make_slung_load_mpc, control/mpc_setup.hpp) from the configuration. Throws SetupError
+/// naming the step that failed.
+std::unique_ptr<SlungLoadMpcWithFallback> make_mpc(const io::ExperimentConfig& c,
+                                                   const trim::TrimResult& t,
+                                                   const PayloadReference& reference);
 
 }  // namespace slungload::campaign

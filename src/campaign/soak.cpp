@@ -129,8 +129,8 @@ SoakResult run_soak(const io::ExperimentConfig& cfg_in, const SoakOptions& o, So
   const auto* f8 = dynamic_cast<const FigureEightReference*>(fig8.get());
   const double ramp = f8 != nullptr ? f8->ramp_time() : 3.0;
 
-  const auto lqr = make_lqr(cfg, trim);
-  const auto mpc = make_mpc(cfg, trim, reference, lqr.get());
+  const auto owner = make_mpc(cfg, trim, reference);
+  SlungLoadMpc* const mpc = &owner->mpc();
   sim::PlantOptions po;
   po.rtol = cfg.plant.rtol;
   po.atol = cfg.plant.atol;
@@ -161,7 +161,7 @@ SoakResult run_soak(const io::ExperimentConfig& cfg_in, const SoakOptions& o, So
   SoakResult res;
   res.windows.resize(static_cast<std::size_t>(steps / window_steps + 2));
   res.windows.clear();
-  ProbedMpc ctrl{mpc.get(), probe, &replan_us};
+  ProbedMpc ctrl{mpc, probe, &replan_us};
   WindowObserver windows(window_steps, replan_us, probe, res.windows, on_window);
   ClosedLoopOptions co;
   co.duration = cfg.duration;
