@@ -76,6 +76,13 @@ rep = {
     "forbidden_symbols": forbidden.split(),
     "instructions_per_replan": int(need(f, "instructions_per_replan", "float")),
     "instructions_per_replan_max": int(need(f, "instructions_per_replan_max", "float")),
+    # the cooperative MPC (issue 19): the feedback in the 1 kHz SysTick interrupt, the
+    # replans in the main loop; the worst control call, the replan's latency from the
+    # feedback's request to the end of its solve at 600 MHz, the plans refused as late
+    "feedback_instructions_max": int(need(f, "feedback_instructions_max", "float")),
+    "replan_latency_ms_at_600mhz": need(f, "replan_latency_ms_at_600mhz", "float"),
+    "late_plans": int(need(f, "late_plans", "float")),
+    "double_late_plans": int(need(d, "late_plans", "double")),
     "closed_loop_rms_error_m": need(f, "spiral.rms_error_m", "float"),
     "float_vs_double_rms_ratio": need(f, "spiral.rms_error_m", "float") /
                                  need(d, "spiral.rms_error_m", "double"),

@@ -369,6 +369,10 @@ TEST(StaticStorage, IterationLogHoldsItsCapacity) {
   EXPECT_EQ(s->iteration(1).iteration, 1);
 }
 
+/// Control calls before the first plan arrives (the firmware's modelled latency).
+constexpr std::int64_t kLatencySteps =
+    static_cast<std::int64_t>(firmware::kLatency / firmware::kControlDt + 0.5);
+
 TEST(FirmwareProgram, FloatTracksWithinTheFactorOfDoubleOnTheHost) {
   ASSERT_TRUE(host_float_ok());
   ASSERT_TRUE(host_double_ok());
@@ -380,7 +384,8 @@ TEST(FirmwareProgram, FloatTracksWithinTheFactorOfDoubleOnTheHost) {
     EXPECT_FALSE(d.result[i].diverged);
     EXPECT_EQ(f.result[i].steps, firmware::kSteps);
     EXPECT_EQ(f.result[i].failed_replans, 0);
-    EXPECT_EQ(f.result[i].fallback_steps, 0);
+    // the first plan arrives after the modelled latency: the fallback LQR flies until then
+    EXPECT_EQ(f.result[i].fallback_steps, kLatencySteps);
     EXPECT_GT(f.result[i].min_tension_n, 0.0);  // ropes taut throughout
     EXPECT_LE(f.result[i].rms_error_m, 1.2 * d.result[i].rms_error_m);
   }
@@ -451,8 +456,13 @@ TEST(FirmwareOnCortexM7, TrajectoryMatchesTheHostFloatRun) {
     EXPECT_LE(worst, 1e-5);
     const std::string name = firmware::to_string(static_cast<firmware::Path>(i));
     EXPECT_EQ(fw.results.at(name + ".diverged"), 0.0);
-    EXPECT_EQ(fw.results.at(name + ".fallback_steps"), 0.0);
+    // the target flies cooperatively (the feedback in SysTick, the replans in main()), the
+    // host inline with the same latency: the same plans at the same calls, so the same
+    // flight, provided that no plan finished after its start
+    EXPECT_EQ(fw.results.at(name + ".late_plans"), 0.0);
+    EXPECT_EQ(fw.results.at(name + ".fallback_steps"), static_cast<double>(kLatencySteps));
     EXPECT_EQ(fw.results.at(name + ".failed_replans"), 0.0);
+    EXPECT_LE(fw.results.at(name + ".feedback_instructions_max"), 30000.0);  // 50 us at 600 MHz
     EXPECT_NEAR(fw.results.at(name + ".rms_error_m"), host.result[i].rms_error_m,
                 1e-3 + 0.05 * host.result[i].rms_error_m);
   }

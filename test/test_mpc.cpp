@@ -1177,3 +1177,81 @@ TEST(MpcLatency, WithoutItsReplannerTheExternalMpcFliesTheFallback) {
   EXPECT_EQ(mpc->stats().replans, 1);
 }
 }  // namespace latency_tests
+
+namespace setup_tests {
+using namespace slungload;
+using Fixture = slungload::test::MpcFixture;
+
+TEST(MpcSetup, TheFactoryFliesTheMpcBuiltByHand) {
+  // make_slung_load_mpc against the suite's own set-up (test/support/mpc_fixture.hpp: the
+  // DARE terminal weight from an LQR design at the knot period, the weights, the bounds, the
+  // reference, the fallback LQR at 1 ms): the same MPC, so the same commands, to the
+  // round-off of the two symmetrisations of the terminal weight.
+  Fixture f;
+  FigureEightSpec spec;
+  const FigureEightReference eight(spec, Vector3(0.0, 0.0, 1.0));
+  MpcSetupOptions so;
+  so.knot_dt = 0.01;                                       // the fixture's knot model
+  so.payload_position_weight = TrackingWeights{}.payload_position;  // and its weights
+  so.mpc.horizon = 30;
+  MpcSetupStatus st = MpcSetupStatus::kFallbackDesignFailed;
+  auto made = make_slung_load_mpc(f.p, f.tr.x, f.tr.u, eight, so, st);
+  ASSERT_EQ(st, MpcSetupStatus::kOk) << to_string(st);
+  auto by_hand = f.make_mpc(eight, MpcWithFallback<>::mpc_options(so));
+  DiscretePlant<SlungLoadDiscrete> a(f.plant_model), b(f.plant_model);
+  VectorX x0 = f.tr.x;
+  x0(x_pos(qi::kYP)) += 0.05;
+  ASSERT_TRUE(a.reset(0.0, x0).ok());
+  ASSERT_TRUE(b.reset(0.0, x0).ok());
+  VectorU ua, ub;
+  double worst = 0.0;
+  for (int k = 0; k < 500; ++k) {
+    const double t = k * 1e-3;
+    made->mpc().control(t, a.state(), f.tr.x, ua);
+    by_hand->control(t, b.state(), f.tr.x, ub);
+    worst = std::max(worst, (ua - ub).cwiseAbs().maxCoeff());
+    ASSERT_TRUE(a.advance(ua, 1e-3).ok());
+    ASSERT_TRUE(b.advance(ub, 1e-3).ok());
+  }
+  std::printf("factory against the hand-built MPC: largest command difference %.3e rad/s\n", worst);
+  EXPECT_LT(worst, 1e-6);
+  EXPECT_GT(made->mpc().stats().replans, 40);
+  // its fallback is the fixture's LQR
+  EXPECT_LT((made->fallback().gain() - f.lqr.gain()).cwiseAbs().maxCoeff(), 1e-9);
+}
+
+TEST(MpcSetup, EachFailureIsNamed) {
+  Fixture f;
+  const HoverReference hover(Vector3(0.0, 0.0, 1.0));
+  MpcSetupStatus st = MpcSetupStatus::kOk;
+  MpcSetupOptions so;
+  so.mpc.horizon = 0;
+  (void)make_slung_load_mpc(f.p, f.tr.x, f.tr.u, hover, so, st);
+  EXPECT_EQ(st, MpcSetupStatus::kInvalidOptions);
+  so = MpcSetupOptions{};
+  so.weights.rope_angle = -1.0;
+  (void)make_slung_load_mpc(f.p, f.tr.x, f.tr.u, hover, so, st);
+  EXPECT_EQ(st, MpcSetupStatus::kInvalidOptions);
+  so = MpcSetupOptions{};
+  so.knot_dt = std::numeric_limits<double>::quiet_NaN();
+  (void)make_slung_load_mpc(f.p, f.tr.x, f.tr.u, hover, so, st);
+  EXPECT_EQ(st, MpcSetupStatus::kInvalidOptions);
+  so = MpcSetupOptions{};
+  VectorX bad = f.tr.x;
+  bad(3) = std::numeric_limits<double>::infinity();
+  (void)make_slung_load_mpc(f.p, bad, f.tr.u, hover, so, st);
+  EXPECT_EQ(st, MpcSetupStatus::kInvalidTrim);
+  EXPECT_STREQ(to_string(st), "the trim is not finite");
+  so = MpcSetupOptions{};
+  so.constraints = true;  // the tension floor and the altitude floor: two functions
+  so.constraint_spec.min_payload_altitude = 0.2;
+  auto constrained = make_slung_load_mpc(f.p, f.tr.x, f.tr.u, hover, so, st);
+  EXPECT_EQ(st, MpcSetupStatus::kOk);
+  EXPECT_EQ(constrained->mpc().solver().num_constraints(), 2);
+  so = MpcSetupOptions{};
+  auto ok = make_slung_load_mpc(f.p, f.tr.x, f.tr.u, hover, so, st);
+  EXPECT_EQ(st, MpcSetupStatus::kOk);
+  EXPECT_EQ(ok->mpc().options().horizon, 100);  // the README's defaults
+  EXPECT_EQ(ok->knot_model().dt(), 0.015);
+}
+}  // namespace setup_tests

@@ -50,6 +50,10 @@ constexpr int kHorizon = SLUNGLOAD_FW_HORIZON;
 constexpr double kKnotDt = SLUNGLOAD_FW_KNOT_MS * 1e-3;
 constexpr double kControlDt = 1e-3;
 constexpr double kReplanPeriod = 0.01;
+/// The compute latency every firmware flight models: a plan from the measurement at t_k is
+/// flown from t_k + kLatency (one replan period: the firmware's replan, ~5.3e6 instructions
+/// with the feedback interrupts beside it, fits the 6e6 of 10 ms at 600 MHz).
+constexpr double kLatency = 0.01;
 constexpr double kDuration = 5.0;     ///< [s] of each reference
 constexpr int kSteps = 5000;          ///< kDuration / kControlDt
 constexpr int kRowEvery = 10;         ///< a trajectory row every 10 control steps
@@ -83,6 +87,11 @@ struct FlightResult {
   /// the plans' rope-tension constraint (T >= kMinTension): the largest violation of a plan
   /// flown [N] (0: every knot of every plan taut to the floor)
   double max_constraint_violation = 0.0;
+  // the cooperative flight (kExternal; 0 inline)
+  unsigned long long feedback_instructions_max = 0;  ///< of one control call, in the interrupt
+  std::int64_t late_plans = 0;
+  double latency_max_s = 0.0;      ///< request to the end of the solve [s of the Clock]
+  double latency_median_s = 0.0;   ///< (inline: the modelled kLatency)
 };
 
 /// The program in scalar S. Large (the MPC's whole workspace is inside): a firmware makes it
@@ -96,10 +105,12 @@ class Program {
   using InputVec = typename Controller::InputVec;
   using Fallback = Lqr<kNx, kNu, S>;
 
-  Program()
+  /// cooperative: the MPC kExternal for the firmware's interrupt and main loop (begin, tick,
+  /// replan_once, finish); otherwise kInline (fly()).
+  explicit Program(bool cooperative = false)
       : trim_(symmetric_hover_trim(params_)),
         plant_(params_, kControlDt, DiscreteMethod::kRk4),
-        mpc_(Model(params_, kKnotDt), options()) {
+        mpc_(Model(params_, kKnotDt), options(cooperative)) {
     const TrackingWeights w;
     const MatXX<S> Q = state_weight_matrix(w).template cast<S>();
     const Eigen::Matrix<S, kNu, kNu> R = input_weight_matrix(w).template cast<S>();
@@ -165,81 +176,125 @@ class Program {
     return r;
   }
 
-  /// Flies `path` for kDuration. counter(): a monotone count (instructions on the target, 0 on
-  /// the host) read around every control call that replans. sink(step, row, 7) receives
-  /// [t, payload xyz, reference xyz] every kRowEvery steps.
+  /// Flies `path` for kDuration with the replans inline (the host; the MPC built kInline):
+  /// counter(), a monotone count (instructions on the target, 0 on the host), is read around
+  /// every control call that replans. sink(step, row, 7) receives [t, payload xyz, reference
+  /// xyz] every kRowEvery steps.
   template <class Counter, class Sink>
   FlightResult fly(Path path, Counter counter, Sink& sink) {
-    FlightResult r;
-    const PayloadReference& ref = path == Path::kSpiral
-                                      ? static_cast<const PayloadReference&>(spiral_)
-                                      : static_cast<const PayloadReference&>(figure8_);
-    mpc_.set_reference(ref, trim_.x.template cast<S>(), trim_.u.template cast<S>());
-    StateVec x = trim_.x.template cast<S>();
-    for (int i = 0; i < kNx; ++i) x(i) += static_cast<S>(kInitialOffset[i]);
-    StateVec x_next, xref;
-    InputVec u;
-    VectorX xref_d;
-    double sq = 0.0;
-    r.min_tension_n = 1e300;
-    for (int k = 0; k < kSteps; ++k) {
-      const double t = static_cast<double>(k) * kControlDt;
-      reference_state(ref, trim_.x, t, xref_d);
-      xref = xref_d.template cast<S>();
-      const std::int64_t before = mpc_.stats().replans;
-      const unsigned long long c0 = counter();
-      mpc_.control(t, x, xref, u);
-      const unsigned long long c1 = counter();
+    begin(path);
+    while (tick(counter, sink)) {
+    }
+    return finish();
+  }
+
+  // ---- one flight in steps: begin(), tick() every control period, finish() ---------------
+  // The cooperative firmware calls tick() from its 1 kHz SysTick interrupt (the feedback and
+  // the simulated world) and Controller::replan_once() from its main loop (the MpcOptions of
+  // options(true)); fly() calls tick() in a loop.
+  void begin(Path path) {
+    f_ = Flight{};
+    f_.ref = path == Path::kSpiral ? static_cast<const PayloadReference*>(&spiral_)
+                                   : static_cast<const PayloadReference*>(&figure8_);
+    mpc_.set_reference(*f_.ref, trim_.x.template cast<S>(), trim_.u.template cast<S>());
+    f_.x = trim_.x.template cast<S>();
+    for (int i = 0; i < kNx; ++i) f_.x(i) += static_cast<S>(kInitialOffset[i]);
+    f_.r.min_tension_n = 1e300;
+  }
+
+  /// One control period k: the MPC's control call (counter() around it: the replan's count
+  /// inline, the feedback's alone in the cooperative build), the plant step, the error and
+  /// every kRowEvery steps a row. False when the flight is over (kSteps flown, or diverged).
+  template <class Counter, class Sink>
+  bool tick(Counter counter, Sink& sink) {
+    if (f_.k >= kSteps || f_.r.diverged) return false;
+    const int k = f_.k;
+    const double t = static_cast<double>(k) * kControlDt;
+    reference_state(*f_.ref, trim_.x, t, f_.xref_d);
+    f_.xref = f_.xref_d.template cast<S>();
+    const std::int64_t before = mpc_.options().execution == MpcExecution::kInline
+                                    ? mpc_.stats().replans
+                                    : 0;
+    const unsigned long long c0 = counter();
+    mpc_.control(t, f_.x, f_.xref, f_.u);
+    const unsigned long long c1 = counter();
+    if (mpc_.options().execution == MpcExecution::kInline) {
       if (mpc_.stats().replans != before) {
         const unsigned long long d = c1 - c0;
-        r.replan_instructions_total += d;
-        if (d > r.replan_instructions_max) r.replan_instructions_max = d;
+        f_.r.replan_instructions_total += d;
+        if (d > f_.r.replan_instructions_max) f_.r.replan_instructions_max = d;
       }
-      r.min_tension_n = std::min(r.min_tension_n, min_tension(x, u));
-      plant_.step(x, u, x_next);
-      x = x_next;
-      r.steps = k + 1;
-      double e2 = 0.0;
-      double row[7] = {t + kControlDt, 0, 0, 0, 0, 0, 0};
-      reference_state(ref, trim_.x, t + kControlDt, xref_d);
-      for (int i = 0; i < 3; ++i) {
-        const double p = static_cast<double>(x(x_pos(qi::kXP + i)));
-        const double pr = xref_d(x_pos(qi::kXP + i));
-        e2 += (p - pr) * (p - pr);
-        row[1 + i] = p;
-        row[4 + i] = pr;
-      }
-      sq += e2;
-      const double e = std::sqrt(e2);
-      if (e > r.max_error_m) r.max_error_m = e;
-      if ((k + 1) % kRowEvery == 0) sink(k + 1, row, 7);
-      if (!x.allFinite() || !(e <= kDivergedError)) {
-        r.diverged = true;
-        break;
-      }
+    } else if (c1 - c0 > f_.r.feedback_instructions_max) {
+      f_.r.feedback_instructions_max = c1 - c0;
     }
-    r.rms_error_m = std::sqrt(sq / static_cast<double>(r.steps));
+    f_.r.min_tension_n = std::min(f_.r.min_tension_n, min_tension(f_.x, f_.u));
+    plant_.step(f_.x, f_.u, f_.x_next);
+    f_.x = f_.x_next;
+    f_.r.steps = k + 1;
+    f_.k = k + 1;
+    double e2 = 0.0;
+    double row[7] = {t + kControlDt, 0, 0, 0, 0, 0, 0};
+    reference_state(*f_.ref, trim_.x, t + kControlDt, f_.xref_d);
+    for (int i = 0; i < 3; ++i) {
+      const double p = static_cast<double>(f_.x(x_pos(qi::kXP + i)));
+      const double pr = f_.xref_d(x_pos(qi::kXP + i));
+      e2 += (p - pr) * (p - pr);
+      row[1 + i] = p;
+      row[4 + i] = pr;
+    }
+    f_.sq += e2;
+    const double e = std::sqrt(e2);
+    if (e > f_.r.max_error_m) f_.r.max_error_m = e;
+    if ((k + 1) % kRowEvery == 0) sink(k + 1, row, 7);
+    if (!f_.x.allFinite() || !(e <= kDivergedError)) f_.r.diverged = true;
+    return f_.k < kSteps && !f_.r.diverged;
+  }
+
+  /// The flight's result (after the last tick; the replanner stopped).
+  FlightResult finish() {
+    FlightResult r = f_.r;
+    r.rms_error_m = std::sqrt(f_.sq / static_cast<double>(r.steps > 0 ? r.steps : 1));
     const MpcStats& st = mpc_.stats();
     r.replans = st.replans;
     r.failed_replans = st.failed_replans;
     r.max_constraint_violation = st.plan_max_constraint_violation;
     r.fallback_steps = st.fallback_steps;
+    r.late_plans = st.late_plans;
+    r.latency_max_s = st.latency.max;
+    r.latency_median_s = st.latency.quantile(0.5);
     return r;
   }
+  bool flight_over() const { return f_.k >= kSteps || f_.r.diverged; }
+  Controller& controller_mut() { return mpc_; }
 
- private:
-  static MpcOptions options() {
+  /// The MpcOptions of the firmware: inline (fly()) or cooperative (kExternal, each plan
+  /// held to its start), both with the latency kLatency, so that the two fly the same plans.
+  static MpcOptions options(bool cooperative) {
     MpcOptions o;
     o.horizon = kHorizon;
     o.replan_period = kReplanPeriod;
     o.control_dt = kControlDt;
     o.iterations = 1;
     o.deadline = kReplanPeriod;
+    o.latency = kLatency;
+    o.execution = cooperative ? MpcExecution::kExternal : MpcExecution::kInline;
+    o.publish_at_start = cooperative;
     // no cold start: every replan, the first included, is one real-time iteration inside
     // the replan budget (a 20-iteration first solve would take ~20 budgets)
     o.cold_start_iterations = 0;
     return o;
   }
+
+ private:
+  struct Flight {
+    const PayloadReference* ref = nullptr;
+    StateVec x = StateVec::Zero(), x_next = StateVec::Zero(), xref = StateVec::Zero();
+    InputVec u = InputVec::Zero();
+    VectorX xref_d = VectorX::Zero();
+    double sq = 0.0;
+    int k = 0;
+    FlightResult r;
+  };
 
   double min_tension(const StateVec& x, const InputVec& u) const {
     VecQ<S> q, qd, qdd;
@@ -256,6 +311,7 @@ class Program {
   Fallback fallback_;
   SpiralReference spiral_{SpiralSpec{}};
   FigureEightReference figure8_{FigureEightSpec{}, Vector3(0.0, 0.0, 1.0)};
+  Flight f_;
   bool ok_ = false;
 };
 

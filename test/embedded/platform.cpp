@@ -34,6 +34,7 @@ constexpr std::uint32_t kIcsrPendStSet = 1u << 26;
 constexpr std::uint32_t kIcsrPendStClr = 1u << 25;
 constexpr std::uint32_t kCsrEnableTickintProcessorClock = 7;  // ENABLE | TICKINT | CLKSOURCE
 constexpr std::uint32_t kInstructionsPerTick = 40;            // QEMU mps2 under -icount shift=0
+constexpr std::uint32_t kInstructionsPerMs = 600000;           // 1 ms of a nominal 600 MHz core
 
 // Wraps of the SysTick counter, incremented by SysTick_Handler. 64-bit: read with interrupts
 // masked (two 32-bit loads), written only by the handler.
@@ -243,7 +244,27 @@ void platform_print_row(const char* tag, const double* v, int n) { print_row_imp
 void platform_print_row(const char* tag, const float* v, int n) { print_row_impl(tag, v, n); }
 
 // ---- instruction counter --------------------------------------------------------------------
-extern "C" void SysTick_Handler() { g_systick_wraps = g_systick_wraps + 1; }
+namespace {
+void (*volatile g_tick_handler)(void*) = nullptr;
+void* volatile g_tick_user = nullptr;
+}  // namespace
+
+// Every wrap of the counter; with a reload of 14 999 (platform_icount_init_1khz) that is every
+// 600 000 instructions, 1 ms of a 600 MHz core: the cooperative MPC's feedback runs here.
+extern "C" void SysTick_Handler() {
+  g_systick_wraps = g_systick_wraps + 1;
+  void (*const h)(void*) = g_tick_handler;
+  if (h != nullptr) h(g_tick_user);
+}
+
+void platform_set_tick_handler(void (*handler)(void*), void* user) {
+  __asm__ volatile("cpsid i" ::: "memory");
+  g_tick_user = user;
+  g_tick_handler = handler;
+  __asm__ volatile("cpsie i" ::: "memory");
+}
+
+void platform_icount_init_1khz() { platform_icount_init_with_reload(kInstructionsPerMs / kInstructionsPerTick - 1); }
 
 void platform_icount_init_with_reload(unsigned long reload_value)
 {

@@ -51,6 +51,12 @@ unsigned long long platform_instructions();
 // Test hook: platform_icount_init() with another SysTick reload value (1..0xFFFFFF), to exercise
 // the wrap logic quickly. platform_instructions() stays correct for any reload.
 void platform_icount_init_with_reload(unsigned long reload);
+// platform_icount_init() with a SysTick period of 600 000 instructions: 1 ms of a nominal
+// 600 MHz core (the firmware's InstructionClock), the cooperative MPC's 1 kHz feedback tick.
+void platform_icount_init_1khz();
+// Called from SysTick_Handler at every wrap (nullptr: none), with interrupts of lower priority
+// held off while it runs; set with interrupts masked. The cooperative MPC's feedback.
+void platform_set_tick_handler(void (*handler)(void*), void* user);
 
 // Measurement barriers (like Google Benchmark's DoNotOptimize/ClobberMemory). The compiler may
 // move computations across the platform_instructions() call when their data is not visible to

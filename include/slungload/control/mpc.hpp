@@ -158,6 +158,11 @@ struct MpcOptions {
   /// modelled latency, each plan published L after its measurement; kExternal: the expected
   /// one, 0 for the measured estimate.
   double latency = 0.0;
+  /// kExternal: hold a finished plan until the feedback has made the call before its start
+  /// (replan_once() publishes it then), so that it is flown from t_p exactly as kInline flies
+  /// it: a cooperative main loop (the firmware) replays the inline MPC of the same latency
+  /// call for call. false (a thread): publish when the solve ends.
+  bool publish_at_start = false;
   /// Interpolate u* linearly inside a knot as x* is (command continuity); false: u*_i held
   /// over the knot (the step at each knot the README measures).
   bool interpolate_controls = false;
@@ -257,8 +262,8 @@ struct MpcStats {
   double replan_time_last_s = 0.0;     ///< compute time (Clock) of the last replan
   double replan_time_max_s = 0.0;
   LatencyHistogram replan_time;        ///< compute time of every replan
-  /// measurement to publish: kInline the modelled L; kExternal the measured (Clock) time
-  /// from the feedback's request to the publish, waiting for the replanner included
+  /// measurement to plan: kInline the modelled L; kExternal the measured (Clock) time
+  /// from the feedback's request to the end of the solve, waiting for the replanner included
   LatencyHistogram latency;
   double latency_estimate_s = 0.0;     ///< kExternal: the L of the last plan's prediction
   IlqrStatus last_solve = IlqrStatus::kNotSolved;
@@ -413,6 +418,7 @@ class Mpc {
     feedback_tick_.store(0, std::memory_order_relaxed);
     stale_.store(false, std::memory_order_relaxed);
     pending_ = false;
+    held_ = false;
     have_last_u_ = false;
     latency_estimate_ = options_.replan_period;
     solver_.set_controls(u_trim_);
@@ -434,6 +440,14 @@ class Mpc {
   bool replan_once() noexcept {
     if (options_.execution != MpcExecution::kExternal || !valid_ || reference_ == nullptr)
       return false;
+    if (held_) {  // publish_at_start: the feedback's call before the plan's start is past
+      const std::uint32_t now = feedback_tick_.load(std::memory_order_relaxed);
+      if (static_cast<std::int32_t>(now + 1u - plans_.back().start_tick) < 0) return false;
+      held_ = false;
+      stale_.store(false, std::memory_order_release);
+      plans_.publish();
+      return true;
+    }
     if (!requests_.acquire()) return false;
     replan(requests_.front());
     return true;
@@ -728,6 +742,11 @@ class Mpc {
       return;
     }
     stats_.latency.add(measured);
+    if (options_.publish_at_start &&
+        static_cast<std::int32_t>(now + 1u - plans_.back().start_tick) < 0) {
+      held_ = true;  // replan_once() publishes it at the call before its start
+      return;
+    }
     stale_.store(false, std::memory_order_release);
     plans_.publish();
   }
@@ -862,6 +881,7 @@ class Mpc {
   StateVec wx_ = StateVec::Zero(), wxp_ = StateVec::Zero(), wxn_ = StateVec::Zero();  ///< warm start
   StateVec xp_ = StateVec::Zero();  ///< the predicted state the plan starts from
   double latency_estimate_ = 0.01;  ///< kExternal: the running measured latency [s]
+  bool held_ = false;               ///< publish_at_start: a finished plan waits in back()
   std::int64_t seq_ = 0;
   // the feedback's
   Observer observer_;
