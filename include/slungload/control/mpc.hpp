@@ -20,9 +20,10 @@
 // MPC); while a plan waits to be published no replan starts (the replanner is busy), so a
 // latency above the replan period delays the next replan as a real replanner would.
 // kExternal publishes it when the solve ends; L = 0 there predicts over a running estimate of
-// the measured latency (the largest of recent replans, decaying 10 % per replan, x1.25,
-// rounded up to the control grid, within [control_dt, a quarter of the horizon]: a slow
-// first solve, the cold start, raises it and the next replans lower it). A plan the feedback
+// the measured latency (the largest of recent replans, decaying 10 % per replan, x1.5 rounded
+// up to the control grid plus one control period, within [control_dt, a quarter of the
+// horizon]; before the first replan a guess of a quarter replan period per cold-start
+// iteration). A plan the feedback
 // would receive after its start (the feedback already called past t_p) is refused and counted
 // (late_plans); a plan received before its start is flown at its first knot until then.
 //
@@ -420,7 +421,11 @@ class Mpc {
     pending_ = false;
     held_ = false;
     have_last_u_ = false;
-    latency_estimate_ = options_.replan_period;
+    // before any measurement: a guess at the first solve, the cold start's iterations at a
+    // quarter of a replan period each (too long a guess only delays the first plan; too short
+    // a one has it refused as late, and the measured latency then corrects it)
+    latency_estimate_ = 0.25 * options_.replan_period *
+                        static_cast<double>(std::max(1, options_.cold_start_iterations));
     solver_.set_controls(u_trim_);
     solver_.reset_multipliers();
     if constexpr (kCanEstimateDisturbance) {
@@ -616,7 +621,7 @@ class Mpc {
     if (options_.execution == MpcExecution::kInline || options_.latency > 0.0)
       return options_.latency;
     const double dt = options_.control_dt;
-    double L = std::ceil(1.25 * latency_estimate_ / dt - 1e-9) * dt;
+    double L = (std::ceil(1.5 * latency_estimate_ / dt - 1e-9) + 1.0) * dt;
     const double cap = 0.25 * h_ * static_cast<double>(solver_.horizon());
     if (L > cap) L = cap;
     if (L < dt) L = dt;

@@ -56,7 +56,11 @@ namespace slungload {
 struct FigureEightSpec {
   double peak_speed = 5.0;          ///< V [m/s], steady-state peak payload speed
   double peak_acceleration = 8.0;   ///< G [m/s^2], steady-state peak payload acceleration norm
-  double heading = 0.0;             ///< h [rad], long axis direction in the x-y plane (from x)
+  /// h [rad], long axis direction in the x-y plane (from x). Default pi/2, across the rope
+  /// plane (the apps' [figure8] heading_deg 90): the heading with the rope-tension margin
+  /// (docs/references.md: the lowest tension of the quasi-static flight is 0.268 T_hover at
+  /// 90 deg and falls towards 0 deg); 0 flies the long axis in the rope plane.
+  double heading = 0.5 * kPi;
 };
 
 /// Size and rate of the figure-eight with the given peaks (closed form above). False (and
