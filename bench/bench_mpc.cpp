@@ -108,7 +108,7 @@ void BM_MpcReplanConstrained(benchmark::State& st) { replan_benchmark(st, true);
 /// (replan_once after each request, untimed: the cost of the call without contention);
 /// beside = true: on their own thread (MpcReplanThread) while the calls are paced at 1 kHz
 /// against the clock (the flight stack's case: two cores, the replanner busy beside).
-void feedback_benchmark(benchmark::State& st, bool beside) {
+void feedback_benchmark(benchmark::State& st, bool beside, bool observer = true) {
   const Params p;
   const HoverTrim tr = symmetric_hover_trim(p);
   const SlungLoadDiscrete plant_model(p, 1e-3), knot_model(p, 0.01);
@@ -124,6 +124,7 @@ void feedback_benchmark(benchmark::State& st, bool beside) {
   o.horizon = static_cast<int>(st.range(0));
   o.cold_start_iterations = 0;
   o.execution = MpcExecution::kExternal;
+  o.estimate_disturbance = observer;
   auto mpc = std::make_unique<Mpc<SlungLoadDiscrete>>(knot_model, o);
   const TrackingWeights w;
   mpc->set_weights(state_weight_matrix(w), input_weight_matrix(w), Qf);
@@ -177,8 +178,12 @@ void feedback_benchmark(benchmark::State& st, bool beside) {
 }
 void BM_MpcFeedback(benchmark::State& st) { feedback_benchmark(st, false); }
 void BM_MpcFeedbackBesideReplanner(benchmark::State& st) { feedback_benchmark(st, true); }
+/// The same call without the disturbance observer's update (estimate_disturbance = false):
+/// the observer's share of the feedback's cost.
+void BM_MpcFeedbackNoObserver(benchmark::State& st) { feedback_benchmark(st, false, false); }
 // 4000 calls = the first 4 s of the spiral
 BENCHMARK(BM_MpcFeedback)->Arg(100)->Iterations(4000)->UseManualTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_MpcFeedbackNoObserver)->Arg(100)->Iterations(4000)->UseManualTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_MpcFeedbackBesideReplanner)->Arg(100)->Iterations(4000)->UseManualTime()->Unit(benchmark::kMicrosecond);
 // 400 replans = the first 4 s of the spiral
 BENCHMARK(BM_MpcReplanConstrained)->Arg(100)->Iterations(400)->UseManualTime()->Unit(benchmark::kMicrosecond);
