@@ -38,37 +38,60 @@ namespace {
 using namespace slungload;
 using Clock = std::chrono::steady_clock;
 
-void replan_benchmark(benchmark::State& st, bool constrained) {
-  const Params p;
-  const HoverTrim tr = symmetric_hover_trim(p);
-  const SlungLoadDiscrete plant_model(p, 1e-3), knot_model(p, 0.01);
+/// The scenario of every benchmark here: the hover trim, the plant at 1 ms, knots of 10 ms,
+/// the default spiral.
+struct Scenario {
+  Params p;
+  HoverTrim tr = symmetric_hover_trim(p);
+  SlungLoadDiscrete plant_model{p, 1e-3};
+  SlungLoadDiscrete knot_model{p, 0.01};
+  SpiralReference spiral;
+};
+
+/// The MPC of options o (horizon st.range(0), no cold start) on the scenario: the stage
+/// weights, the DARE terminal weight at the knot period, the rotor bounds, the spiral from
+/// the trim. nullptr, the benchmark skipped, when the DARE fails.
+std::unique_ptr<Mpc<SlungLoadDiscrete>> make_mpc(benchmark::State& st, const Scenario& sc,
+                                                 MpcOptions o) {
   auto dare = std::make_unique<SlungLoadDareSolver>();
   SlungLoadLqr knot_lqr;
-  if (design_lqr(knot_lqr, knot_model, tr.x, tr.u, TrackingWeights{}, *dare) != DareStatus::kOk) {
+  if (design_lqr(knot_lqr, sc.knot_model, sc.tr.x, sc.tr.u, TrackingWeights{}, *dare) !=
+      DareStatus::kOk) {
     st.SkipWithError("DARE failed");
-    return;
+    return nullptr;
   }
   MatrixXX Qf = knot_lqr.dare().P;
   Qf = (0.5 * (Qf + Qf.transpose())).eval();
-  MpcOptions o;
   o.horizon = static_cast<int>(st.range(0));
   o.cold_start_iterations = 0;
-  auto mpc = std::make_unique<Mpc<SlungLoadDiscrete>>(knot_model, o);
+  auto mpc = std::make_unique<Mpc<SlungLoadDiscrete>>(sc.knot_model, o);
+  const TrackingWeights w;
+  mpc->set_weights(state_weight_matrix(w), input_weight_matrix(w), Qf);
+  mpc->set_input_bounds(VectorU::Constant(sc.p.rotor_speed_min),
+                        VectorU::Constant(sc.p.rotor_speed_max));
+  mpc->set_reference(sc.spiral, sc.tr.x, sc.tr.u);
+  return mpc;
+}
+
+/// The f-quantile of sorted values (0 when empty).
+double sorted_quantile(const std::vector<double>& v, double f) {
+  return v.empty() ? 0.0 : v[static_cast<std::size_t>(f * static_cast<double>(v.size() - 1))];
+}
+
+void replan_benchmark(benchmark::State& st, bool constrained) {
+  const Scenario sc;
+  auto mpc = make_mpc(st, sc, MpcOptions{});
+  if (!mpc) return;
   if (constrained && !add_slung_load_constraints(mpc->solver(), SlungLoadConstraintSpec{})) {
     st.SkipWithError("constraints refused");
     return;
   }
-  const TrackingWeights w;
-  mpc->set_weights(state_weight_matrix(w), input_weight_matrix(w), Qf);
-  mpc->set_input_bounds(VectorU::Constant(p.rotor_speed_min), VectorU::Constant(p.rotor_speed_max));
-  const SpiralReference spiral;
-  mpc->set_reference(spiral, tr.x, tr.u);
-  DiscretePlant<SlungLoadDiscrete> plant(plant_model);
-  plant.reset(0.0, tr.x);
+  DiscretePlant<SlungLoadDiscrete> plant(sc.plant_model);
+  plant.reset(0.0, sc.tr.x);
   std::vector<double> times;
   times.reserve(static_cast<std::size_t>(st.max_iterations));
   VectorU u;
-  VectorX x_ref = tr.x;
+  VectorX x_ref = sc.tr.x;
   long step = 0;
   for (auto _ : st) {
     for (int c = 0; c < 10; ++c, ++step) {
@@ -88,9 +111,7 @@ void replan_benchmark(benchmark::State& st, bool constrained) {
     }
   }
   std::sort(times.begin(), times.end());
-  const auto q = [&](double f) {
-    return times.empty() ? 0.0 : times[static_cast<std::size_t>(f * static_cast<double>(times.size() - 1))];
-  };
+  const auto q = [&](double f) { return sorted_quantile(times, f); };
   st.counters["replan_us_median"] = q(0.5);
   st.counters["replan_us_p99"] = q(0.99);
   st.counters["replan_us_max"] = times.empty() ? 0.0 : times.back();
@@ -109,34 +130,18 @@ void BM_MpcReplanConstrained(benchmark::State& st) { replan_benchmark(st, true);
 /// beside = true: on their own thread (MpcReplanThread) while the calls are paced at 1 kHz
 /// against the clock (the flight stack's case: two cores, the replanner busy beside).
 void feedback_benchmark(benchmark::State& st, bool beside, bool observer = true) {
-  const Params p;
-  const HoverTrim tr = symmetric_hover_trim(p);
-  const SlungLoadDiscrete plant_model(p, 1e-3), knot_model(p, 0.01);
-  auto dare = std::make_unique<SlungLoadDareSolver>();
-  SlungLoadLqr knot_lqr;
-  if (design_lqr(knot_lqr, knot_model, tr.x, tr.u, TrackingWeights{}, *dare) != DareStatus::kOk) {
-    st.SkipWithError("DARE failed");
-    return;
-  }
-  MatrixXX Qf = knot_lqr.dare().P;
-  Qf = (0.5 * (Qf + Qf.transpose())).eval();
+  const Scenario sc;
   MpcOptions o;
-  o.horizon = static_cast<int>(st.range(0));
-  o.cold_start_iterations = 0;
   o.execution = MpcExecution::kExternal;
   o.estimate_disturbance = observer;
-  auto mpc = std::make_unique<Mpc<SlungLoadDiscrete>>(knot_model, o);
-  const TrackingWeights w;
-  mpc->set_weights(state_weight_matrix(w), input_weight_matrix(w), Qf);
-  mpc->set_input_bounds(VectorU::Constant(p.rotor_speed_min), VectorU::Constant(p.rotor_speed_max));
-  const SpiralReference spiral;
-  mpc->set_reference(spiral, tr.x, tr.u);
-  DiscretePlant<SlungLoadDiscrete> plant(plant_model);
-  plant.reset(0.0, tr.x);
+  auto mpc = make_mpc(st, sc, o);
+  if (!mpc) return;
+  DiscretePlant<SlungLoadDiscrete> plant(sc.plant_model);
+  plant.reset(0.0, sc.tr.x);
   std::vector<double> times;
   times.reserve(static_cast<std::size_t>(st.max_iterations));
   VectorU u;
-  VectorX x_ref = tr.x;
+  VectorX x_ref = sc.tr.x;
   long step = 0;
   MpcReplanThread<Mpc<SlungLoadDiscrete>> replanner(*mpc);
   cpu_set_t cpus;
@@ -167,9 +172,7 @@ void feedback_benchmark(benchmark::State& st, bool beside, bool observer = true)
   }
   replanner.stop();
   std::sort(times.begin(), times.end());
-  const auto q = [&](double f) {
-    return times.empty() ? 0.0 : times[static_cast<std::size_t>(f * static_cast<double>(times.size() - 1))];
-  };
+  const auto q = [&](double f) { return sorted_quantile(times, f); };
   st.counters["feedback_us_median"] = q(0.5);
   st.counters["feedback_us_p99"] = q(0.99);
   st.counters["feedback_us_max"] = times.empty() ? 0.0 : times.back();

@@ -158,8 +158,8 @@ MpcOptions threaded_options() {
 
 TEST(MpcThreads, TheFeedbackFliesThePlansOfAReplannerBesideIt) {
   // Hover from a 5 cm offset for 1.5 s with the replanner on its own thread: plans arrive
-  // and are flown (most calls kOk), the offset is taken out, the feedback's call stays a
-  // gain product (never a replan: compare its max with a replan's time).
+  // and are flown (most calls kOk), the offset is taken out, and every replan is the
+  // thread's (its count equals the MPC's: the feedback's calls ran none).
   Fixture f;
   const HoverReference hover(Vector3(0.0, 0.0, 1.0));
   auto mpc = f.make_mpc(hover, threaded_options());

@@ -264,7 +264,6 @@ class Program {
     r.latency_median_s = st.latency.quantile(0.5);
     return r;
   }
-  bool flight_over() const { return f_.k >= kSteps || f_.r.diverged; }
   Controller& controller_mut() { return mpc_; }
 
   /// The MpcOptions of the firmware: inline (fly()) or cooperative (kExternal, each plan
