@@ -1106,10 +1106,15 @@ TEST(MpcLatency, InterpolatedControlsFollowThePlanInsideAKnot) {
 }
 
 TEST(MpcLatency, TheCooperativeReplannerFliesTheInlinePlansBitForBit) {
-  // One code path: kExternal with replan_once() called in the same thread just before the
-  // call at each plan's start (a main loop beside the feedback's interrupt) against kInline with the
-  // same latency L = 2 ms: the same requests, the same plans published at the same call, so
-  // the two flights are identical, command for command.
+  // One code path: kExternal with replan_once() called in the same thread (a main loop beside
+  // the feedback's interrupt) against kInline with the same latency L = 2 ms: the same
+  // requests, the same observer updates, the same plans published at the same call, so the
+  // two flights are identical, command for command. Two main loops: one that replans just
+  // before the call at each plan's start, and one that spins (replan_once() before every
+  // call: the replan right after its request, held to its start by publish_at_start, and the
+  // idle turns consuming the observer's log).
+  for (const bool spin : {false, true}) {
+  SCOPED_TRACE(spin ? "spinning main loop" : "main loop at the start");
   Fixture f;
   FigureEightSpec spec;
   const FigureEightReference eight(spec, Vector3(0.0, 0.0, 1.0));
@@ -1118,6 +1123,7 @@ TEST(MpcLatency, TheCooperativeReplannerFliesTheInlinePlansBitForBit) {
   o.latency = 0.002;
   auto inline_mpc = f.make_mpc(eight, o);
   o.execution = MpcExecution::kExternal;
+  o.publish_at_start = spin;
   auto coop = f.make_mpc(eight, o);
   DiscretePlant<SlungLoadDiscrete> a(f.plant_model), b(f.plant_model);
   VectorX x0 = f.tr.x;
@@ -1131,7 +1137,11 @@ TEST(MpcLatency, TheCooperativeReplannerFliesTheInlinePlansBitForBit) {
   for (int k = 0; k < 1500; ++k) {
     const double t = k * 1e-3;
     // the main loop's turn: the replan ends just before the call at its start t_k + L
-    if (k == requested_at + 2) replans += coop->replan_once() ? 1 : 0;
+    if (spin || k == requested_at + 2) {
+      const std::int64_t r0 = coop->stats().replans;
+      coop->replan_once();
+      replans += coop->stats().replans - r0;
+    }
     const std::int64_t before = coop->stats().requests;
     const ControlStatus sa = inline_mpc->control(t, a.state(), f.tr.x, ua);
     const ControlStatus sb = coop->control(t, b.state(), f.tr.x, ub);
@@ -1146,7 +1156,57 @@ TEST(MpcLatency, TheCooperativeReplannerFliesTheInlinePlansBitForBit) {
   EXPECT_EQ(coop->stats().replans, inline_mpc->stats().replans);
   EXPECT_EQ(coop->stats().late_plans, 0);
   EXPECT_EQ(coop->stats().plans_received, inline_mpc->stats().plans_received);
+  EXPECT_EQ(coop->stats().observer_gaps, 0);
   EXPECT_FALSE(inline_mpc->replan_once());  // kInline: control() replans
+  // the observer after every call: an idle turn consumes the rest of the log (nothing to
+  // replan); then the same updates in the same order as the inline MPC's
+  EXPECT_FALSE(coop->replan_once());
+  EXPECT_EQ(coop->disturbance_observer().estimate().payload,
+            inline_mpc->disturbance_observer().estimate().payload);
+  }
+}
+
+TEST(MpcLatency, ABlendedPlanStartsFromTheCommandFlown) {
+  // replan_blend = 10 ms: at every call that takes a new plan over the command equals the
+  // previous call's (to rounding), and the largest command step of the flight is smaller
+  // than without the blend (the replan's step spread over ten calls).
+  Fixture f;
+  FigureEightSpec spec;
+  const FigureEightReference eight(spec, Vector3(0.0, 0.0, 1.0));
+  double step[2] = {0.0, 0.0};
+  for (const int blend : {0, 1}) {
+    MpcOptions o;
+    o.horizon = 40;
+    o.replan_blend = blend == 1 ? 0.01 : 0.0;
+    auto mpc = f.make_mpc(eight, o);
+    DiscretePlant<SlungLoadDiscrete> plant(f.plant_model);
+    VectorX x0 = f.tr.x;
+    x0(x_pos(qi::kXP)) += 0.1;
+    ASSERT_TRUE(plant.reset(0.0, x0).ok());
+    VectorU u, u_prev;
+    double at_switch = 0.0;
+    int switches = 0;
+    for (int k = 0; k < 1000; ++k) {
+      const std::int64_t before = mpc->stats().plans_received;
+      mpc->control(k * 1e-3, plant.state(), f.tr.x, u);
+      if (k > 0 && mpc->stats().plans_received != before) {
+        ++switches;
+        at_switch = std::max(at_switch, (u - u_prev).cwiseAbs().maxCoeff());
+      }
+      u_prev = u;
+      ASSERT_TRUE(plant.advance(u, 1e-3).ok());
+    }
+    step[blend] = mpc->stats().max_command_step;
+    std::printf("replan_blend %.3f s: %d plan switches, largest step at a switch %.3e rad/s, "
+                "largest step %.3f rad/s\n",
+                o.replan_blend, switches, at_switch, step[blend]);
+    EXPECT_EQ(switches, 99);
+    if (blend == 1)
+      EXPECT_LT(at_switch, 1e-9);
+    else
+      EXPECT_GT(at_switch, 1.0);  // without, the switch steps: the check above means something
+  }
+  EXPECT_LT(step[1], step[0]);
 }
 
 TEST(MpcLatency, WithoutItsReplannerTheExternalMpcFliesTheFallback) {

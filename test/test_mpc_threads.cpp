@@ -1,5 +1,5 @@
 // The MPC's replanner on its own thread (mpc_thread.hpp) beside the feedback, and the triple
-// buffer between them (plan_exchange.hpp). Built and run in the normal test build and, by
+// buffer and the ring between them (plan_exchange.hpp). Built and run in the normal test build and, by
 // scripts/tsan.sh, under ThreadSanitizer (any report fails the run): the threads really run
 // side by side here, the flights are paced against the clock.
 #include <gtest/gtest.h>
@@ -96,6 +96,75 @@ TEST(TripleBuffer, OneThreadSeesTheProtocol) {
   EXPECT_EQ(tb.front(), 2);  // until the reader acquires, it keeps its value
   EXPECT_TRUE(tb.acquire());
   EXPECT_EQ(tb.front(), 3);
+}
+
+TEST(SpscRing, OneThreadSeesTheProtocol) {
+  SpscRing<int, 4> ring;
+  EXPECT_EQ(ring.peek(), nullptr);
+  for (int i = 1; i <= 4; ++i) {
+    int* slot = ring.prepare();
+    ASSERT_NE(slot, nullptr);
+    *slot = i;
+    ring.push();
+  }
+  EXPECT_EQ(ring.prepare(), nullptr);  // full: the producer drops
+  for (int i = 1; i <= 2; ++i) {
+    ASSERT_NE(ring.peek(), nullptr);
+    EXPECT_EQ(*ring.peek(), i);  // oldest first
+    ring.pop();
+  }
+  int* slot = ring.prepare();
+  ASSERT_NE(slot, nullptr);  // room again, the indices wrap round the four slots
+  *slot = 5;
+  ring.push();
+  std::vector<int> rest;
+  while (const int* v = ring.peek()) {
+    rest.push_back(*v);
+    ring.pop();
+  }
+  EXPECT_EQ(rest, (std::vector<int>{3, 4, 5}));
+}
+
+TEST(SpscRing, TheConsumerSeesEveryValuePushedWholeAndInOrder) {
+  // The producer pushes 200,000 values (all words its sequence number), dropping those that
+  // find the ring full; the consumer drains as fast as it can. Each value arrives untorn, in
+  // increasing order, and consumed + dropped = pushed. Under TSan a race is also a report.
+  SpscRing<Payload, 64> ring;
+  constexpr std::int64_t kValues = 200000;
+  std::atomic<bool> done{false};
+  std::int64_t dropped = 0;
+  std::thread producer([&] {
+    for (std::int64_t s = 1; s <= kValues; ++s) {
+      Payload* p = ring.prepare();
+      if (p == nullptr) {
+        ++dropped;
+        continue;
+      }
+      p->seq = s;
+      for (std::int64_t& w : p->words) w = s;
+      ring.push();
+    }
+    done.store(true);
+  });
+  std::int64_t last = 0, consumed = 0, torn = 0, backwards = 0;
+  while (true) {
+    const bool finished = done.load();
+    while (const Payload* p = ring.peek()) {
+      ++consumed;
+      for (std::int64_t w : p->words) torn += w != p->seq ? 1 : 0;
+      backwards += p->seq <= last ? 1 : 0;
+      last = p->seq;
+      ring.pop();
+    }
+    if (finished && ring.peek() == nullptr) break;
+  }
+  producer.join();
+  std::printf("%lld pushed, %lld consumed, %lld dropped\n", static_cast<long long>(kValues),
+              static_cast<long long>(consumed), static_cast<long long>(dropped));
+  EXPECT_EQ(torn, 0);
+  EXPECT_EQ(backwards, 0);
+  EXPECT_EQ(consumed + dropped, kValues);
+  EXPECT_GT(consumed, 0);
 }
 
 /// A paced flight: the feedback at 1 kHz on the wall clock in this thread, the plant a discrete
@@ -209,10 +278,14 @@ TEST(MpcThreads, AStarvedReplannerLeavesTheFallbackFlyingAndTheFirstPlanInTimeRe
     if (k == 1000) replanner.stop();
   });
   const MpcStats& st = mpc->stats();
-  std::printf("starved: %lld replans, %lld plans flown, %d ok, %d fallback, final error %.4f m\n",
-              static_cast<long long>(st.replans), static_cast<long long>(st.plans_received), r.ok,
-              r.fallback, r.final_error_m);
+  std::printf("starved: %lld replans, %lld plans flown, %lld observer gaps, %d ok, %d fallback, "
+              "final error %.4f m\n",
+              static_cast<long long>(st.replans), static_cast<long long>(st.plans_received),
+              static_cast<long long>(st.observer_gaps), r.ok, r.fallback, r.final_error_m);
   EXPECT_FALSE(had_plan_before_start);
+  // 300 calls with nobody consuming the observer's log of 64: the calls that did not fit are
+  // a gap the observer restarted over
+  EXPECT_GE(st.observer_gaps, 1);
   EXPECT_EQ(r.failed, 0);
   EXPECT_GE(st.plans_received, 1);  // it recovered
   // the starved 0.3 s and the 0.6 s after the last plan's end at least: fallback

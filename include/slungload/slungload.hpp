@@ -37,6 +37,9 @@
 #include "slungload/control/plan_controller.hpp"
 #include "slungload/control/disturbance_observer.hpp"
 #include "slungload/control/plan_exchange.hpp"
+#include "slungload/control/mpc_options.hpp"
+#include "slungload/control/mpc_plan.hpp"
+#include "slungload/control/mpc_replanner.hpp"
 #include "slungload/control/mpc.hpp"
 #include "slungload/control/mpc_setup.hpp"
 // (control/mpc_thread.hpp, the replanner on a std::thread, is host-only and not included:

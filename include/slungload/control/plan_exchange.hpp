@@ -1,7 +1,8 @@
 #pragma once
 // The hand-over between a replanner and a feedback that must never wait: a single-writer,
-// single-reader triple buffer (lock-free and wait-free on both sides), and the MPC's plan as
-// the value it carries.
+// single-reader triple buffer (lock-free and wait-free on both sides) for the newest value
+// (the MPC's plans and requests), a single-producer single-consumer ring for a stream of
+// values (the feedback's log for the replanner's observer), and a latency histogram.
 //
 // Three slots: the writer owns one (back), the reader one (front), and the third (middle) is
 // exchanged through one atomic byte that also carries a "new" bit:
@@ -25,8 +26,6 @@
 #include <cstddef>
 #include <cstdint>
 #include <limits>
-
-#include "slungload/solvers/storage.hpp"
 
 namespace slungload {
 
@@ -88,28 +87,58 @@ class TripleBuffer {
   bool has_front_ = false;     // reader's
 };
 
-/// One plan of the MPC: H knots of period h from t_start, the states x*_0 .. x*_H, the controls
-/// u*_i and the feedback gains K_i (the law u = u*(t) + K_i (x - x*(t)), mpc.hpp), and where it
-/// came from. A value: the replanner writes it, the feedback reads it (TripleBuffer).
-template <class StateVec, class InputVec, class GainMat, int kMaxKnots>
-struct MpcPlan {
-  static constexpr int kStateKnots = kMaxKnots > 0 ? kMaxKnots + 1 : 0;
-  KnotArray<StateVec, kStateKnots> x;
-  KnotArray<InputVec, kMaxKnots> u;
-  KnotArray<GainMat, kMaxKnots> K;
-  double t_start = 0.0;     ///< [s] the time of knot 0 (the measurement's + the latency)
-  double t_measured = 0.0;  ///< [s] the measurement it was planned from
-  /// The feedback's call count at which the plan starts (the request's + the latency in
-  /// control periods, modulo 2^32): a plan published after it is late (refused).
-  std::uint32_t start_tick = 0;
-  std::int64_t seq = 0;     ///< 1, 2, ... in the order the replanner published them
+/// A single-producer, single-consumer ring of N values (N a power of two), lock-free and
+/// wait-free on both sides: the producer's push() copies a value in or, when the ring is full,
+/// returns false and drops it (the consumer sees the gap in whatever sequence the values carry);
+/// the consumer reads the oldest with peek() and frees it with pop(). The two indices only grow
+/// (modulo 2^32); each is written by its own side alone, release after the slot's write or
+/// read, acquire before the other side uses it. The MPC's feedback logs each call here for the
+/// replanner's disturbance observer (mpc.hpp).
+template <class T, int N>
+class SpscRing {
+ public:
+  static_assert(N >= 2 && (N & (N - 1)) == 0, "SpscRing: N must be a power of two");
+  static_assert(std::atomic<std::uint32_t>::is_always_lock_free,
+                "SpscRing needs lock-free 32-bit atomics");
+  static constexpr int kCapacity = N;
 
-  void assign(int horizon) {
-    x.assign(static_cast<std::size_t>(horizon + 1), StateVec::Zero());
-    u.assign(static_cast<std::size_t>(horizon), InputVec::Zero());
-    K.assign(static_cast<std::size_t>(horizon), GainMat::Zero());
+  SpscRing() = default;
+  SpscRing(const SpscRing&) = delete;
+  SpscRing& operator=(const SpscRing&) = delete;
+
+  /// Empties the ring (neither side running).
+  void reset() noexcept {
+    head_.store(0, std::memory_order_relaxed);
+    tail_.store(0, std::memory_order_relaxed);
   }
-  std::size_t heap_bytes() const { return x.heap_bytes() + u.heap_bytes() + K.heap_bytes(); }
+  // ---- the producer ---------------------------------------------------------------------------
+  /// The slot the next push() publishes (fill it in place, then push()); nullptr when full.
+  T* prepare() noexcept {
+    const std::uint32_t h = head_.load(std::memory_order_relaxed);
+    if (h - tail_.load(std::memory_order_acquire) >= static_cast<std::uint32_t>(N)) return nullptr;
+    return &slots_[h & kMask];
+  }
+  /// Publishes the slot prepare() returned (only after a non-null prepare()).
+  void push() noexcept {
+    head_.store(head_.load(std::memory_order_relaxed) + 1u, std::memory_order_release);
+  }
+  // ---- the consumer ---------------------------------------------------------------------------
+  /// The oldest value, or nullptr when the ring is empty.
+  const T* peek() const noexcept {
+    const std::uint32_t t = tail_.load(std::memory_order_relaxed);
+    if (head_.load(std::memory_order_acquire) == t) return nullptr;
+    return &slots_[t & kMask];
+  }
+  /// Frees the value peek() returned.
+  void pop() noexcept {
+    tail_.store(tail_.load(std::memory_order_relaxed) + 1u, std::memory_order_release);
+  }
+
+ private:
+  static constexpr std::uint32_t kMask = static_cast<std::uint32_t>(N - 1);
+  T slots_[N];
+  std::atomic<std::uint32_t> head_{0};  // the producer's
+  std::atomic<std::uint32_t> tail_{0};  // the consumer's
 };
 
 /// A histogram of latencies with fixed bins (no allocation): the median to a bin's width, the
