@@ -402,11 +402,14 @@ nlohmann::json run_mpc(const Setup& s, io::OutputStage& out) {
   j["late_plans"] = st.late_plans;
   j["plans_received"] = st.plans_received;
   j["busy_skips"] = st.busy_skips;
+  j["stale_requests"] = st.stale_requests;
+  j["observer_gaps"] = st.observer_gaps;
   j["feedback_time_us_median"] = f.metrics.step_time_us_median;
   j["feedback_time_us_p99"] = f.metrics.step_time_us_p99;
   j["feedback_time_us_max"] = f.metrics.step_time_us_max;
   j["max_command_step_rad_s"] = st.max_command_step;
   j["interpolate_controls"] = ms.interpolate_controls;
+  j["replan_blend_s"] = ms.replan_blend;
   j["real_time_overruns"] = threaded ? pacer.overruns() : 0L;
   j["replans"] = st.replans;
   j["failed_replans"] = st.failed_replans;

@@ -129,7 +129,8 @@ void BM_MpcReplanConstrained(benchmark::State& st) { replan_benchmark(st, true);
 /// (replan_once after each request, untimed: the cost of the call without contention);
 /// beside = true: on their own thread (MpcReplanThread) while the calls are paced at 1 kHz
 /// against the clock (the flight stack's case: two cores, the replanner busy beside).
-void feedback_benchmark(benchmark::State& st, bool beside, bool observer = true) {
+void feedback_benchmark(benchmark::State& st, bool beside, bool observer = true,
+                        bool paced = false, bool spin = false) {
   const Scenario sc;
   MpcOptions o;
   o.execution = MpcExecution::kExternal;
@@ -157,7 +158,15 @@ void feedback_benchmark(benchmark::State& st, bool beside, bool observer = true)
   const Clock::time_point start = Clock::now();
   for (auto _ : st) {
     const double t = static_cast<double>(step) * 1e-3;
-    if (beside) std::this_thread::sleep_until(start + std::chrono::microseconds(1000 * step));
+    if (beside || paced) {
+      const Clock::time_point next = start + std::chrono::microseconds(1000 * step);
+      if (spin) {
+        while (Clock::now() < next) {
+        }
+      } else {
+        std::this_thread::sleep_until(next);
+      }
+    }
     const Clock::time_point t0 = Clock::now();
     const ControlStatus s = mpc->control(t, plant.state(), x_ref, u);
     const double dt = std::chrono::duration<double>(Clock::now() - t0).count();
@@ -181,12 +190,22 @@ void feedback_benchmark(benchmark::State& st, bool beside, bool observer = true)
 }
 void BM_MpcFeedback(benchmark::State& st) { feedback_benchmark(st, false); }
 void BM_MpcFeedbackBesideReplanner(benchmark::State& st) { feedback_benchmark(st, true); }
-/// The same call without the disturbance observer's update (estimate_disturbance = false):
-/// the observer's share of the feedback's cost.
+/// Beside the replanner, the wait for the next period a busy loop instead of a sleep (a
+/// flight stack's control core that never idles): the caches and the core stay warm.
+void BM_MpcFeedbackBesideReplannerSpinning(benchmark::State& st) {
+  feedback_benchmark(st, true, true, false, true);
+}
+/// Paced at 1 kHz like BM_MpcFeedbackBesideReplanner, the replans in this thread after the
+/// calls (untimed): what the sleep between calls costs the call without a second thread.
+void BM_MpcFeedbackPaced(benchmark::State& st) { feedback_benchmark(st, false, true, true); }
+/// The same call without the disturbance observer's log (estimate_disturbance = false; the
+/// observer itself runs on the replanner's side): the log's share of the feedback's cost.
 void BM_MpcFeedbackNoObserver(benchmark::State& st) { feedback_benchmark(st, false, false); }
 // 4000 calls = the first 4 s of the spiral
 BENCHMARK(BM_MpcFeedback)->Arg(100)->Iterations(4000)->UseManualTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_MpcFeedbackNoObserver)->Arg(100)->Iterations(4000)->UseManualTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_MpcFeedbackPaced)->Arg(100)->Iterations(4000)->UseManualTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_MpcFeedbackBesideReplannerSpinning)->Arg(100)->Iterations(4000)->UseManualTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_MpcFeedbackBesideReplanner)->Arg(100)->Iterations(4000)->UseManualTime()->Unit(benchmark::kMicrosecond);
 // 400 replans = the first 4 s of the spiral
 BENCHMARK(BM_MpcReplanConstrained)->Arg(100)->Iterations(400)->UseManualTime()->Unit(benchmark::kMicrosecond);

@@ -336,9 +336,16 @@ TEST(ConfigMpcLatency, TheThreeModesAreReadAndBadValuesNameTheKey) {
   EXPECT_EQ(c.mpc.latency_mode, "fixed");
   EXPECT_EQ(c.mpc.latency, 0.008);
   EXPECT_EQ(to_json(c).at("mpc").at("latency").get<double>(), 0.008);
-  c = slungload::io::parse_config("[mpc]\nlatency = \"measured\"\ninterpolate_controls = true\n");
+  c = slungload::io::parse_config(
+      "[mpc]\nlatency = \"measured\"\ninterpolate_controls = true\nreplan_blend = 0.015\n");
   EXPECT_EQ(c.mpc.latency_mode, "measured");
   EXPECT_TRUE(c.mpc.interpolate_controls);
+  EXPECT_EQ(c.mpc.replan_blend, 0.015);
+  EXPECT_EQ(to_json(c).at("mpc").at("replan_blend").get<double>(), 0.015);
+  for (const char* v : {"-0.001", "2.0", "nan", "\"x\""}) {
+    const std::string e = load_error(std::string("[mpc]\nreplan_blend = ") + v + "\n");
+    EXPECT_TRUE(contains(e, "mpc.replan_blend")) << v << ": " << e;
+  }
   EXPECT_EQ(to_json(c).at("mpc").at("latency").get<std::string>(), "measured");
   EXPECT_EQ(slungload::io::parse_config("[mpc]\nlatency = 0\n").mpc.latency_mode, "zero");
   EXPECT_EQ(slungload::io::parse_config("").mpc.latency_mode, "zero");  // the default

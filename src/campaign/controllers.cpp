@@ -127,8 +127,12 @@ MpcSetupOptions mpc_setup_options(const io::ExperimentConfig& c) {
   // [mpc] latency: zero and fixed are modelled inline (deterministic); measured needs the
   // replanner on its own thread (the caller's MpcReplanThread) and a paced flight
   mo.execution = ms.latency_mode == "measured" ? MpcExecution::kExternal : MpcExecution::kInline;
+  // measured: each plan held to its start (t_k + L), as the inline modes publish it, so that
+  // the plan in force flies until then instead of the new plan's first knot
+  mo.publish_at_start = ms.latency_mode == "measured";
   mo.latency = ms.latency_mode == "fixed" ? ms.latency : 0.0;
   mo.interpolate_controls = ms.interpolate_controls;
+  mo.replan_blend = ms.replan_blend;
   o.constraints = c.constraints.enabled;
   o.constraint_spec = constraint_spec(c);
   return o;

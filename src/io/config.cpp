@@ -228,7 +228,8 @@ ExperimentConfig from_table(const toml::table& root, const std::filesystem::path
                {"horizon", "knot_dt", "replan_period", "iterations", "discretisation",
                 "reference_shape", "payload_position_weight", "estimate_disturbance",
                 "disturbance_time_constant", "disturbance_max_force", "disturbance_delay_steps",
-                "disturbance_rotor_time_constant", "latency", "interpolate_controls"});
+                "disturbance_rotor_time_constant", "latency", "interpolate_controls",
+                "replan_blend"});
     read(*t, p, "horizon", c.mpc.horizon);
     read(*t, p, "knot_dt", c.mpc.knot_dt);
     read(*t, p, "replan_period", c.mpc.replan_period);
@@ -242,6 +243,7 @@ ExperimentConfig from_table(const toml::table& root, const std::filesystem::path
     read(*t, p, "disturbance_delay_steps", c.mpc.disturbance_delay_steps);
     read(*t, p, "disturbance_rotor_time_constant", c.mpc.disturbance_rotor_time_constant);
     read(*t, p, "interpolate_controls", c.mpc.interpolate_controls);
+    read(*t, p, "replan_blend", c.mpc.replan_blend);
     if (const toml::node* n = t->get("latency")) {
       if (n->is_string())
         set_latency(c.mpc, *n->value<std::string>(), p + "latency");
@@ -657,6 +659,9 @@ void validate(const ExperimentConfig& c) {
   require_one_of(c.mpc.reference_shape, kReferenceShapes, "mpc.reference_shape");
   require(std::isfinite(c.mpc.payload_position_weight) && c.mpc.payload_position_weight > 0.0,
           "mpc.payload_position_weight", "must be finite and > 0");
+  require(std::isfinite(c.mpc.replan_blend) && c.mpc.replan_blend >= 0.0 &&
+              c.mpc.replan_blend <= 1.0,
+          "mpc.replan_blend", "must be in [0, 1] s");
   require(std::isfinite(c.mpc.disturbance_time_constant) &&
               c.mpc.disturbance_time_constant > 0.0 && c.mpc.disturbance_time_constant <= 100.0,
           "mpc.disturbance_time_constant", "must be in (0, 100] s");
@@ -743,7 +748,8 @@ nlohmann::json to_json(const ExperimentConfig& c) {
               {"disturbance_rotor_time_constant", c.mpc.disturbance_rotor_time_constant},
               {"latency", c.mpc.latency_mode == "fixed" ? nlohmann::json(c.mpc.latency)
                                                         : nlohmann::json(c.mpc.latency_mode)},
-              {"interpolate_controls", c.mpc.interpolate_controls}};
+              {"interpolate_controls", c.mpc.interpolate_controls},
+              {"replan_blend", c.mpc.replan_blend}};
   j["constraints"] = {{"enabled", c.constraints.enabled},
                       {"min_tension", c.constraints.min_tension},
                       {"max_tilt_deg", c.constraints.max_tilt_deg},

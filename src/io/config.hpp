@@ -75,6 +75,9 @@ struct MpcSettings {
   double latency = 0.0;  ///< [s] latency_mode "fixed"
   /// interpolate the plan's controls inside a knot (MpcOptions::interpolate_controls)
   bool interpolate_controls = false;
+  /// [s] >= 0: a new plan starts from the command flown, the difference fading out over this
+  /// time (MpcOptions::replan_blend); 0: off
+  double replan_blend = 0.0;
 };
 
 /// Sets m.latency_mode and m.latency from "zero", "measured" or a number of seconds in

@@ -20,11 +20,13 @@
 // the first call with t >= t_p (a deterministic latency model: L = 0 is the zero-latency
 // MPC); while a plan waits to be published no replan starts (the replanner is busy), so a
 // latency above the replan period delays the next replan as a real replanner would.
-// kExternal publishes it when the solve ends; L = 0 there predicts over a running estimate of
-// the measured latency (the largest of recent replans, decaying 10 % per replan, x1.5 rounded
-// up to the control grid plus one control period, within [control_dt, a quarter of the
-// horizon]; before the first replan a guess of a quarter replan period per cold-start
-// iteration). A plan the feedback
+// kExternal publishes it when the solve ends (publish_at_start: at the feedback's call before
+// t_p); L = 0 there predicts over an estimate of the measured latency: the largest latency of
+// the warm replans so far (the cold start's excluded), x1.5 rounded up to the control grid
+// plus one control period, within [control_dt, a quarter of the horizon]; before the first
+// warm replan, a guess of a quarter replan period per cold-start iteration. The largest, not
+// a recent one: a virtual machine's rare stalls (7x the median here) come back, and a longer
+// L costs little (the README's latency table). A plan the feedback
 // would receive after its start (the feedback already called past t_p) is refused and counted
 // (late_plans); a plan received before its start is flown at its first knot until then.
 //
@@ -416,6 +418,17 @@ class Mpc {
     if (options_.execution == MpcExecution::kInline) replanner_.absorb_log(ex_, true, 0, stats_);
   }
 
+  /// Cache hints for the next call (nothing is read): the knot of t + control_dt of the plan
+  /// in force, and the first knot of a plan published and not yet taken, whose lines the
+  /// replanner's core wrote. Their fetch overlaps the time until the next call instead of
+  /// stalling it.
+  void prefetch_next(double t) const noexcept {
+    const double next = t + options_.control_dt;
+    if (std::isfinite(next) && covers(next))
+      law().prefetch(ex_.plans.front(), law().knot_of(ex_.plans.front(), next));
+    if (const Plan* p = ex_.plans.pending_address()) law().prefetch(*p, 0);
+  }
+
   ControlStatus count(ControlStatus s) noexcept {
     if (s == ControlStatus::kFallback) ++stats_.fallback_steps;
     return s;
@@ -487,6 +500,7 @@ ControlStatus Mpc<Model, Clock, Storage>::control(double t, const StateVec& x,
                                                   InputVec& u) noexcept {
   const ControlStatus s = control_step(t, x, u);
   log_call(t, u);
+  prefetch_next(t);
   if (have_last_u_) {
     const double step = static_cast<double>((u - last_u_).cwiseAbs().maxCoeff());
     if (step > stats_.max_command_step) stats_.max_command_step = step;

@@ -42,7 +42,9 @@ struct MpcOptions {
   /// kExternal: hold a finished plan until the feedback has made the call before its start
   /// (replan_once() publishes it then), so that it is flown from t_p exactly as kInline flies
   /// it: a cooperative main loop (the firmware) replays the inline MPC of the same latency
-  /// call for call. false (a thread): publish when the solve ends.
+  /// call for call; a thread polling replan_once() (spiral_sim's measured latency) publishes
+  /// it within its poll after that call. false: publish when the solve ends (the plan flown at
+  /// its first knot until its start).
   bool publish_at_start = false;
   /// Interpolate u* linearly inside a knot as x* is (command continuity); false: u*_i held
   /// over the knot (the step at each knot the README measures).
@@ -145,6 +147,9 @@ struct MpcStats {
   /// feedback calls missing from the observer's log (it was full: the replanner fell more
   /// than kMpcLogCalls calls behind); the observer's residual restarted over each gap
   std::int64_t observer_gaps = 0;
+  /// kExternal, publish_at_start: requests posted while a plan was held (the replanner busy)
+  /// and dropped for the next fresh one
+  std::int64_t stale_requests = 0;
   std::int64_t deadline_misses = 0;
   int iterations_last = 0;             ///< iLQR iterations of the last replan
   std::int64_t iterations_total = 0;

@@ -15,6 +15,7 @@
 #include <cstdint>
 
 #include "slungload/control/controller.hpp"
+#include "slungload/control/plan_exchange.hpp"
 #include "slungload/solvers/storage.hpp"
 
 namespace slungload {
@@ -94,6 +95,16 @@ struct MpcPlanLaw {
       return ControlStatus::kFallback;
     }
     return clamp_to_bounds(u, lo, hi) ? ControlStatus::kLimited : ControlStatus::kOk;
+  }
+
+  /// A cache hint for knot i < H (x*_i, x*_{i+1}, u*_i, u*_{i+1}, K_i: what command() reads).
+  /// `p` may be a plan the caller must not read (TripleBuffer::pending_address): only the
+  /// addresses of its knots are taken (their storage is fixed after set-up).
+  void prefetch(const Plan& p, int i) const noexcept {
+    const std::size_t k = static_cast<std::size_t>(i);
+    prefetch_bytes(&p.K[k], sizeof(typename Plan::GainMat));
+    prefetch_bytes(&p.x[k], 2 * sizeof(StateVec));
+    prefetch_bytes(&p.u[k], (i + 1 < horizon ? 2 : 1) * sizeof(InputVec));
   }
 
   /// The open loop of the plan at t: clamp(u*_i) (a rejected measurement's command).

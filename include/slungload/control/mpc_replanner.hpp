@@ -75,8 +75,9 @@ class MpcReplanner {
     TripleBuffer<Plan> plans;
     TripleBuffer<Request> requests;
     SpscRing<LogEntry, kMpcLogCalls> log;
-    std::atomic<std::uint32_t> feedback_tick{0};
-    std::atomic<bool> stale{false};
+    // the feedback writes the first, the replanner the second: a cache line each
+    alignas(kCacheLineBytes) std::atomic<std::uint32_t> feedback_tick{0};
+    alignas(kCacheLineBytes) std::atomic<bool> stale{false};
     void reset() noexcept {
       plans.reset();
       requests.reset();
@@ -91,6 +92,7 @@ class MpcReplanner {
     bool ok = false;
     double latency = 0.0;
     double t_start = 0.0;
+    bool cold = false;  ///< the cold start's iterations (no plan before it)
   };
 
   MpcReplanner(const Model& model, const MpcOptions& options, const IlqrOptions& ilqr)
@@ -166,6 +168,8 @@ class MpcReplanner {
     // a one has it refused as late, and the measured latency then corrects it)
     latency_estimate_ = 0.25 * options_.replan_period *
                         static_cast<double>(std::max(1, options_.cold_start_iterations));
+    have_warm_latency_ = false;
+    have_released_ = false;
     have_logged_ = false;
     have_measured_ = false;
     solver_.set_controls(u_trim_);
@@ -227,6 +231,8 @@ class MpcReplanner {
       held_ = false;
       ex.stale.store(false, std::memory_order_release);
       ex.plans.publish();
+      released_ = Clock::now();
+      have_released_ = true;
       return true;
     }
     if (!ex.requests.acquire()) {
@@ -236,9 +242,20 @@ class MpcReplanner {
       return false;
     }
     const Request& r = ex.requests.front();
+    if (have_released_ && r.stamp < released_) {
+      // posted while a plan was held (the replanner busy, as kInline's busy_skips): planned
+      // from now it would start late; the next request is a fresh one
+      ++st.stale_requests;
+      return true;
+    }
     const Outcome o = solve(r, ex, st);
     const double measured = std::chrono::duration<double>(Clock::now() - r.stamp).count();
-    latency_estimate_ = std::max(measured, 0.9 * latency_estimate_);
+    // the largest latency of the warm replans so far (the cold start's many iterations are
+    // not what the next replan takes; before the first warm one, the guess of reset())
+    if (!o.cold) {
+      latency_estimate_ = have_warm_latency_ ? std::max(measured, latency_estimate_) : measured;
+      have_warm_latency_ = true;
+    }
     st.latency_estimate_s = o.latency;
     if (!o.ok) {
       ex.stale.store(true, std::memory_order_release);
@@ -360,7 +377,7 @@ class MpcReplanner {
     if (dt > st.replan_time_max_s) st.replan_time_max_s = dt;
     st.replan_time.add(dt);
     if (dt > options_.deadline) ++st.deadline_misses;
-    return Outcome{ok, L, t_p};
+    return Outcome{ok, L, t_p, cold};
   }
 
   std::size_t heap_bytes() const { return solver_.heap_bytes(); }
@@ -492,8 +509,11 @@ class MpcReplanner {
   InputVec warm_u_;
   StateVec wx_ = StateVec::Zero(), wxp_ = StateVec::Zero(), wxn_ = StateVec::Zero();
   StateVec xp_ = StateVec::Zero();  ///< the predicted state the plan starts from
-  double latency_estimate_ = 0.01;  ///< kExternal: the running measured latency [s]
+  double latency_estimate_ = 0.01;  ///< kExternal: the largest measured latency [s]
+  bool have_warm_latency_ = false;  ///< latency_estimate_ is measured (not reset()'s guess)
   bool held_ = false;               ///< publish_at_start: a finished plan waits in back()
+  typename Clock::time_point released_{};  ///< when the last held plan was published
+  bool have_released_ = false;
   std::int64_t seq_ = 0;
   std::uint32_t logged_tick_ = 0;   ///< the last call whose command the observer has
   bool have_logged_ = false;

@@ -29,6 +29,23 @@
 
 namespace slungload {
 
+/// A hint that the cache lines of [p, p + bytes) will be read soon (nothing is read now; a
+/// no-op for a compiler without __builtin_prefetch).
+inline void prefetch_bytes(const void* p, std::size_t bytes) noexcept {
+#if defined(__GNUC__) || defined(__clang__)
+  const char* c = static_cast<const char*>(p);
+  for (std::size_t off = 0; off < bytes; off += 64) __builtin_prefetch(c + off, 0, 3);
+#else
+  (void)p;
+  (void)bytes;
+#endif
+}
+
+/// The alignment that keeps what one side writes off the cache line the other side writes
+/// (false sharing: each write would cost the other core a miss). 64 bytes on x86-64 and on
+/// the Cortex-M7's cache lines (32 bytes there, so 64 is two of them).
+constexpr std::size_t kCacheLineBytes = 64;
+
 template <class T>
 class TripleBuffer {
  public:
@@ -73,18 +90,26 @@ class TripleBuffer {
     has_front_ = true;
     return true;
   }
+  /// Where the value acquire() would take now lies, for a cache prefetch hint only: the
+  /// reader must not read through it (the writer may swap and rewrite it at any time);
+  /// nullptr when nothing new was published.
+  const T* pending_address() const noexcept {
+    const std::uint8_t m = middle_.load(std::memory_order_relaxed);
+    return (m & kNew) != 0 ? &slots_[m & kIndex] : nullptr;
+  }
   /// Whether front() holds a published value (after the first successful acquire()).
   bool has_front() const noexcept { return has_front_; }
   const T& front() const noexcept { return slots_[front_]; }
 
  private:
   static constexpr std::uint8_t kIndex = 0x3, kNew = 0x4, kNone = 0xff;
+  // each side's indices on its own cache line, the exchanged byte on a third
   T slots_[3];
-  std::uint8_t back_ = 0;      // writer's
-  std::uint8_t published_ = kNone;  // writer's
-  std::atomic<std::uint8_t> middle_{1};
-  std::uint8_t front_ = 2;     // reader's
-  bool has_front_ = false;     // reader's
+  alignas(kCacheLineBytes) std::uint8_t back_ = 0;  // writer's
+  std::uint8_t published_ = kNone;                  // writer's
+  alignas(kCacheLineBytes) std::atomic<std::uint8_t> middle_{1};
+  alignas(kCacheLineBytes) std::uint8_t front_ = 2;  // reader's
+  bool has_front_ = false;                           // reader's
 };
 
 /// A single-producer, single-consumer ring of N values (N a power of two), lock-free and
@@ -137,8 +162,8 @@ class SpscRing {
  private:
   static constexpr std::uint32_t kMask = static_cast<std::uint32_t>(N - 1);
   T slots_[N];
-  std::atomic<std::uint32_t> head_{0};  // the producer's
-  std::atomic<std::uint32_t> tail_{0};  // the consumer's
+  alignas(kCacheLineBytes) std::atomic<std::uint32_t> head_{0};  // the producer's
+  alignas(kCacheLineBytes) std::atomic<std::uint32_t> tail_{0};  // the consumer's
 };
 
 /// A histogram of latencies with fixed bins (no allocation): the median to a bin's width, the
