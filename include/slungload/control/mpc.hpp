@@ -419,14 +419,16 @@ class Mpc {
   }
 
   /// Cache hints for the next call (nothing is read): the knot of t + control_dt of the plan
-  /// in force, and the first knot of a plan published and not yet taken, whose lines the
-  /// replanner's core wrote. Their fetch overlaps the time until the next call instead of
+  /// in force, the first knot of a plan published and not yet taken (lines the replanner's
+  /// core wrote) and the log's next slot (lines it read). Their fetch overlaps the time until the next call instead of
   /// stalling it.
   void prefetch_next(double t) const noexcept {
     const double next = t + options_.control_dt;
     if (std::isfinite(next) && covers(next))
       law().prefetch(ex_.plans.front(), law().knot_of(ex_.plans.front(), next));
     if (const Plan* p = ex_.plans.pending_address()) law().prefetch(*p, 0);
+    if (replanner_.estimating())  // the log's next slot, which the replanner's core read last
+      prefetch_bytes_for_write(ex_.log.next_address(), sizeof(typename Replanner::LogEntry));
   }
 
   ControlStatus count(ControlStatus s) noexcept {

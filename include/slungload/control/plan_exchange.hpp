@@ -40,6 +40,16 @@ inline void prefetch_bytes(const void* p, std::size_t bytes) noexcept {
   (void)bytes;
 #endif
 }
+/// The same hint for lines that will be written soon (fetched for ownership).
+inline void prefetch_bytes_for_write(const void* p, std::size_t bytes) noexcept {
+#if defined(__GNUC__) || defined(__clang__)
+  const char* c = static_cast<const char*>(p);
+  for (std::size_t off = 0; off < bytes; off += 64) __builtin_prefetch(c + off, 1, 3);
+#else
+  (void)p;
+  (void)bytes;
+#endif
+}
 
 /// The alignment that keeps what one side writes off the cache line the other side writes
 /// (false sharing: each write would cost the other core a miss). 64 bytes on x86-64 and on
@@ -142,6 +152,11 @@ class SpscRing {
     const std::uint32_t h = head_.load(std::memory_order_relaxed);
     if (h - tail_.load(std::memory_order_acquire) >= static_cast<std::uint32_t>(N)) return nullptr;
     return &slots_[h & kMask];
+  }
+  /// The slot the next push() will fill, for a cache prefetch hint only (its address; the
+  /// consumer may still be reading it).
+  const T* next_address() const noexcept {
+    return &slots_[head_.load(std::memory_order_relaxed) & kMask];
   }
   /// Publishes the slot prepare() returned (only after a non-null prepare()).
   void push() noexcept {
