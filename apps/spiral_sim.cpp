@@ -306,7 +306,7 @@ nlohmann::json run_ilqr(const Setup& s, io::OutputStage& out) {
                                       : nlohmann::json(nullptr);
   j["plan_min_tension_n"] =
       s.cfg.constraints.enabled
-          ? nlohmann::json(s.cfg.constraints.min_tension - ss.constraint_max[0])
+          ? nlohmann::json(plan_min_tension(s.cfg.constraints.min_tension, ss.constraint_max))
           : nlohmann::json(nullptr);
   j["final_feedforward_norm"] =
       solver->num_iteration_stats() > 0
@@ -432,8 +432,9 @@ nlohmann::json run_mpc(const Setup& s, io::OutputStage& out) {
   j["max_constraint_violation"] =
       constrained ? nlohmann::json(st.plan_max_constraint_violation) : nlohmann::json(nullptr);
   j["plan_min_tension_n"] =
-      constrained ? nlohmann::json(s.cfg.constraints.min_tension - st.plan_constraint_max[0])
-                  : nlohmann::json(nullptr);
+      constrained
+          ? nlohmann::json(plan_min_tension(s.cfg.constraints.min_tension, st.plan_constraint_max))
+          : nlohmann::json(nullptr);
   write_run(out, "mpc", f, j);
   return j;
 }

@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <cstdio>
 
 #include "slungload/model/discrete.hpp"
@@ -198,6 +199,11 @@ TEST(IlqrConstraints, SlungLoadHoverHoldsATensionFloorAboveTheHoverTension) {
               s.stats().max_penalty);
   EXPECT_GE(lo, t_min - 1e-3);
   EXPECT_NEAR(s.stats().constraint_max[0], t_min - lo, 1e-9);
+  // the library's reading of the statistics (what the summaries write) against the tensions
+  // evaluated on the plan; no tension floor: NaN
+  EXPECT_NEAR(slungload::plan_min_tension(t_min, s.stats().constraint_max), lo, 1e-9);
+  EXPECT_TRUE(std::isnan(slungload::plan_min_tension(
+      std::numeric_limits<double>::infinity(), s.stats().constraint_max)));
 }
 
 // Warm start at 30 % of the hover rotor speed (9 % of the thrust): the initial rollout falls

@@ -283,7 +283,8 @@ RunRecord Campaign::fly_seed(int run, std::uint64_t seed, ControllerKind kind,
         pc.arm(*plan_, 0.0, cfg_.dt, cfg_.ilqr.accept_iteration_limit);
         if (cfg_.constraints.enabled) {
           rec.plan_max_constraint_violation = plan_->stats().max_constraint_violation;
-          rec.plan_min_tension_n = cfg_.constraints.min_tension - plan_->stats().constraint_max[0];
+          rec.plan_min_tension_n =
+              plan_min_tension(cfg_.constraints.min_tension, plan_->stats().constraint_max);
         }
         SensorNoiseDelay<const PlanController<SlungLoadIlqr>> c(pc, trim_.u, d.noise,
                                                                 d.delay_steps, noise_seed);
@@ -301,7 +302,7 @@ RunRecord Campaign::fly_seed(int run, std::uint64_t seed, ControllerKind kind,
         if (cfg_.constraints.enabled && mpc->stats().replans > mpc->stats().failed_replans) {
           rec.plan_max_constraint_violation = mpc->stats().plan_max_constraint_violation;
           rec.plan_min_tension_n =
-              cfg_.constraints.min_tension - mpc->stats().plan_constraint_max[0];
+              plan_min_tension(cfg_.constraints.min_tension, mpc->stats().plan_constraint_max);
         }
         const MpcStats& ms = mpc->stats();
         rec.latency_mode = cfg_.mpc.latency_mode;

@@ -185,6 +185,16 @@ inline bool rope_beta_constraint_on(const SlungLoadConstraintSpec& s) {
   return std::isfinite(s.max_rope_beta) && s.max_rope_beta > 0.0 && s.max_rope_beta < 0.5 * kPi;
 }
 
+/// The lowest rope tension of a plan, from the per-constraint largest values c of a solve or
+/// of the MPC's plans (IlqrSolveStats::constraint_max, MpcStats::plan_constraint_max) of the
+/// constraints add_slung_load_constraints added: the tension's are first, c = min_tension - T,
+/// so min T = min_tension - constraint_max[0]. NaN when the spec has no tension floor.
+inline double plan_min_tension(double min_tension, const double* constraint_max) {
+  if (!std::isfinite(min_tension) || constraint_max == nullptr)
+    return std::numeric_limits<double>::quiet_NaN();
+  return min_tension - constraint_max[0];
+}
+
 /// Adds the spec's constraints to an iLQR on BasicSlungLoadDiscrete<S> (the tension first, so
 /// its rows are 0 and 1 and stats().constraint_max[0] = min_tension - min T). Returns false
 /// when the solver refuses one (then the solver holds the ones before it).
