@@ -327,15 +327,21 @@ class BasicSlungLoadDiscrete {
         P22(i, j) = P(x_vel(i), x_vel(j));
       }
     // Pt = L^T P L (P symmetric: P21 = P12^T)
-    Eigen::Matrix<S, n, n> Pt12 = P12;
-    Pt12.noalias() += h * P11;
-    Eigen::Matrix<S, n, n> Pt22 = P22;
-    Pt22.noalias() += (h * h) * P11;
-    Pt22.noalias() += h * (P12 + P12.transpose());
+    // Pt(:, qdot) = [Pt12; Pt22] stacked (2n = 26 rows: one product of even height, which
+    // vectorises fully, instead of two of 13)
+    Eigen::Matrix<S, 2 * n, n> Ptv;
+    Ptv.template topRows<n>() = P12;
+    Ptv.template topRows<n>().noalias() += h * P11;
+    Ptv.template bottomRows<n>() = P22;
+    Ptv.template bottomRows<n>().noalias() += (h * h) * P11;
+    Ptv.template bottomRows<n>().noalias() += h * (P12 + P12.transpose());
+    const auto Pt12 = Ptv.template topRows<n>();
+    const auto Pt22 = Ptv.template bottomRows<n>();
     const Eigen::Matrix<S, n, na> C = h * c.J;
-    Eigen::Matrix<S, n, na> Yq, Yv;
-    Yq.noalias() = Pt12.lazyProduct(C);  // rows q of Pt(:, qdot) C
-    Yv.noalias() = Pt22.lazyProduct(C);  // rows qdot
+    Eigen::Matrix<S, 2 * n, na> Y;
+    Y.noalias() = Ptv.lazyProduct(C);  // Pt(:, qdot) C: rows q, then rows qdot
+    const auto Yq = Y.template topRows<n>();
+    const auto Yv = Y.template bottomRows<n>();
     Eigen::Matrix<S, na, na> Wm;
     Wm.noalias() = C.transpose().lazyProduct(Yv);
     // block-order index of the active column a of C
