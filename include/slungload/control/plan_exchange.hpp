@@ -29,26 +29,28 @@
 
 namespace slungload {
 
-/// A hint that the cache lines of [p, p + bytes) will be read soon (nothing is read now; a
-/// no-op for a compiler without __builtin_prefetch).
-inline void prefetch_bytes(const void* p, std::size_t bytes) noexcept {
+namespace detail {
+/// __builtin_prefetch over the cache lines of [p, p + bytes); kWrite: fetched for ownership.
+template <int kWrite>
+inline void prefetch_lines(const void* p, std::size_t bytes) noexcept {
 #if defined(__GNUC__) || defined(__clang__)
   const char* c = static_cast<const char*>(p);
-  for (std::size_t off = 0; off < bytes; off += 64) __builtin_prefetch(c + off, 0, 3);
+  for (std::size_t off = 0; off < bytes; off += 64) __builtin_prefetch(c + off, kWrite, 3);
 #else
   (void)p;
   (void)bytes;
 #endif
 }
+}  // namespace detail
+
+/// A hint that the cache lines of [p, p + bytes) will be read soon (nothing is read now; a
+/// no-op for a compiler without __builtin_prefetch).
+inline void prefetch_bytes(const void* p, std::size_t bytes) noexcept {
+  detail::prefetch_lines<0>(p, bytes);
+}
 /// The same hint for lines that will be written soon (fetched for ownership).
 inline void prefetch_bytes_for_write(const void* p, std::size_t bytes) noexcept {
-#if defined(__GNUC__) || defined(__clang__)
-  const char* c = static_cast<const char*>(p);
-  for (std::size_t off = 0; off < bytes; off += 64) __builtin_prefetch(c + off, 1, 3);
-#else
-  (void)p;
-  (void)bytes;
-#endif
+  detail::prefetch_lines<1>(p, bytes);
 }
 
 /// The alignment that keeps what one side writes off the cache line the other side writes
