@@ -12,13 +12,18 @@
 // slung_load_constraints.hpp; issue 20's target: <= 1.3x the unconstrained replan). Both
 // without the cold start (MpcOptions::cold_start_iterations = 0): every replan measured is
 // one real-time iteration.
-// BM_MpcFeedback / BM_MpcFeedbackBesideReplanner: the control call of the split MPC
+// BM_MpcFeedback / BM_MpcFeedbackBesideReplanner*: the control call of the split MPC
 // (kExternal) alone, without and with the replanner running on the other core (issue 19's
-// targets: p99 <= 5 us, max <= 50 us beside it).
+// targets: p99 <= 5 us, max <= 50 us beside it); BM_MpcFeedbackBesideComputeOnly, the control
+// experiment: a neighbour that shares no data. Counters: the call's median / p99 / max, the
+// median of the calls that took a new plan (handover) and the p99 of the others (steady), and
+// a fixed reference compute timed in the same periods (reference_us_*: the machine's own noise).
 #include <benchmark/benchmark.h>
+#include <pthread.h>
 #include <sched.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <memory>
 #include <thread>
@@ -130,7 +135,7 @@ void BM_MpcReplanConstrained(benchmark::State& st) { replan_benchmark(st, true);
 /// beside = true: on their own thread (MpcReplanThread) while the calls are paced at 1 kHz
 /// against the clock (the flight stack's case: two cores, the replanner busy beside).
 void feedback_benchmark(benchmark::State& st, bool beside, bool observer = true,
-                        bool paced = false, bool spin = false) {
+                        bool paced = false, bool spin = false, bool pin = false) {
   const Scenario sc;
   MpcOptions o;
   o.execution = MpcExecution::kExternal;
@@ -139,8 +144,13 @@ void feedback_benchmark(benchmark::State& st, bool beside, bool observer = true,
   if (!mpc) return;
   DiscretePlant<SlungLoadDiscrete> plant(sc.plant_model);
   plant.reset(0.0, sc.tr.x);
-  std::vector<double> times;
+  std::vector<double> times, handover, steady;  // every call; those that took a new plan; the rest
+  std::vector<double> reference;               // the fixed reference compute of each period
+  std::vector<double> ref_k(kNu * kNx, 0.01), ref_x(kNx, 1.0), ref_u(kNu, 0.0);
   times.reserve(static_cast<std::size_t>(st.max_iterations));
+  reference.reserve(static_cast<std::size_t>(st.max_iterations));
+  handover.reserve(static_cast<std::size_t>(st.max_iterations));
+  steady.reserve(static_cast<std::size_t>(st.max_iterations));
   VectorU u;
   VectorX x_ref = sc.tr.x;
   long step = 0;
@@ -151,7 +161,38 @@ void feedback_benchmark(benchmark::State& st, bool beside, bool observer = true,
     st.SkipWithError("needs two cores: run bench_mpc --benchmark_filter=Beside without taskset");
     return;
   }
-  if (beside && !replanner.start()) {
+  // a flight stack's placement: the feedback on one core, the replanner on the other (the
+  // scheduler otherwise moves them, and a moved feedback starts on cold caches); the feedback
+  // at a real-time priority when the process may take one (root, CAP_SYS_NICE)
+  cpu_set_t saved;
+  CPU_ZERO(&saved);
+  bool pinned = false, realtime = false;
+  int saved_policy = 0;
+  sched_param saved_param{};
+  if (beside && pin) {
+    int first = 0;
+    while (first < CPU_SETSIZE && !CPU_ISSET(first, &cpus)) ++first;
+    int second = first + 1;
+    while (second < CPU_SETSIZE && !CPU_ISSET(second, &cpus)) ++second;
+    pthread_getaffinity_np(pthread_self(), sizeof saved, &saved);
+    cpu_set_t one;
+    CPU_ZERO(&one);
+    CPU_SET(first, &one);
+    pinned = pthread_setaffinity_np(pthread_self(), sizeof one, &one) == 0;
+    pthread_getschedparam(pthread_self(), &saved_policy, &saved_param);
+    sched_param rt{};
+    rt.sched_priority = sched_get_priority_max(SCHED_FIFO) - 1;
+    realtime = pthread_setschedparam(pthread_self(), SCHED_FIFO, &rt) == 0;
+    if (!replanner.start()) {
+      pthread_setschedparam(pthread_self(), saved_policy, &saved_param);
+      pthread_setaffinity_np(pthread_self(), sizeof saved, &saved);
+      st.SkipWithError("no replanner thread");
+      return;
+    }
+    CPU_ZERO(&one);
+    CPU_SET(second, &one);
+    pinned = pinned && pthread_setaffinity_np(replanner.native_handle(), sizeof one, &one) == 0;
+  } else if (beside && !replanner.start()) {
     st.SkipWithError("no replanner thread");
     return;
   }
@@ -167,11 +208,27 @@ void feedback_benchmark(benchmark::State& st, bool beside, bool observer = true,
         std::this_thread::sleep_until(next);
       }
     }
+    const long plans_before = mpc->stats().plans_received;
     const Clock::time_point t0 = Clock::now();
     const ControlStatus s = mpc->control(t, plant.state(), x_ref, u);
     const double dt = std::chrono::duration<double>(Clock::now() - t0).count();
     st.SetIterationTime(dt);
     times.push_back(dt * 1e6);
+    (mpc->stats().plans_received != plans_before ? handover : steady).push_back(dt * 1e6);
+    // the platform's own noise in the same period: a fixed compute of about the call's median
+    // (an 8x26 gain times a state, 10 times), timed the same way; when its p99 or max is
+    // large the machine (here a VM) stalled the thread, not the MPC
+    const Clock::time_point r0 = Clock::now();
+    for (int r = 0; r < 10; ++r) {
+      for (int i = 0; i < kNu; ++i) {
+        double a = 0.0;
+        for (int j = 0; j < kNx; ++j) a += ref_k[i * kNx + j] * ref_x[j];
+        ref_u[i] = a;
+      }
+      ref_x[0] += 1e-12 * ref_u[0];
+      benchmark::DoNotOptimize(ref_u);
+    }
+    reference.push_back(std::chrono::duration<double>(Clock::now() - r0).count() * 1e6);
     if (!beside) mpc->replan_once();
     ++step;
     if (s == ControlStatus::kFailed || !plant.advance(u, 1e-3).ok()) {
@@ -180,13 +237,31 @@ void feedback_benchmark(benchmark::State& st, bool beside, bool observer = true,
     }
   }
   replanner.stop();
+  if (beside && pin) {
+    pthread_setschedparam(pthread_self(), saved_policy, &saved_param);
+    pthread_setaffinity_np(pthread_self(), sizeof saved, &saved);
+  }
   std::sort(times.begin(), times.end());
   const auto q = [&](double f) { return sorted_quantile(times, f); };
   st.counters["feedback_us_median"] = q(0.5);
   st.counters["feedback_us_p99"] = q(0.99);
   st.counters["feedback_us_max"] = times.empty() ? 0.0 : times.back();
+  std::sort(handover.begin(), handover.end());
+  std::sort(steady.begin(), steady.end());
+  st.counters["handover_us_median"] = sorted_quantile(handover, 0.5);
+  st.counters["steady_us_p99"] = sorted_quantile(steady, 0.99);
+  st.counters["steady_us_median"] = sorted_quantile(steady, 0.5);
+  std::sort(reference.begin(), reference.end());
+  st.counters["reference_us_median"] = sorted_quantile(reference, 0.5);
+  st.counters["reference_us_p99"] = sorted_quantile(reference, 0.99);
+  st.counters["reference_us_max"] = reference.empty() ? 0.0 : reference.back();
+  benchmark::DoNotOptimize(ref_x.data());
   st.counters["plans_received"] = static_cast<double>(mpc->stats().plans_received);
   st.counters["late_plans"] = static_cast<double>(mpc->stats().late_plans);
+  if (beside) {
+    st.counters["pinned"] = pinned ? 1.0 : 0.0;
+    st.counters["realtime"] = realtime ? 1.0 : 0.0;
+  }
 }
 void BM_MpcFeedback(benchmark::State& st) { feedback_benchmark(st, false); }
 void BM_MpcFeedbackBesideReplanner(benchmark::State& st) { feedback_benchmark(st, true); }
@@ -194,6 +269,11 @@ void BM_MpcFeedbackBesideReplanner(benchmark::State& st) { feedback_benchmark(st
 /// flight stack's control core that never idles): the caches and the core stay warm.
 void BM_MpcFeedbackBesideReplannerSpinning(benchmark::State& st) {
   feedback_benchmark(st, true, true, false, true);
+}
+/// Spinning beside the replanner, each thread pinned to its own core and the feedback's thread
+/// at SCHED_FIFO when allowed (counters pinned, realtime): a flight stack's set-up on Linux.
+void BM_MpcFeedbackBesideReplannerPinned(benchmark::State& st) {
+  feedback_benchmark(st, true, true, false, true, true);
 }
 /// Paced at 1 kHz like BM_MpcFeedbackBesideReplanner, the replans in this thread after the
 /// calls (untimed): what the sleep between calls costs the call without a second thread.
@@ -206,6 +286,26 @@ BENCHMARK(BM_MpcFeedback)->Arg(100)->Iterations(4000)->UseManualTime()->Unit(ben
 BENCHMARK(BM_MpcFeedbackNoObserver)->Arg(100)->Iterations(4000)->UseManualTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_MpcFeedbackPaced)->Arg(100)->Iterations(4000)->UseManualTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_MpcFeedbackBesideReplannerSpinning)->Arg(100)->Iterations(4000)->UseManualTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_MpcFeedbackBesideReplannerPinned)->Arg(100)->Iterations(4000)->UseManualTime()->Unit(benchmark::kMicrosecond);
+/// The control experiment for the two above: the replans in this thread between the calls
+/// (untimed, as BM_MpcFeedback), the calls paced by a busy loop, and on the other core a thread
+/// that shares no data with the MPC and only multiplies 26x26 matrices in its own L1 cache.
+/// What this costs the call is the machine's (two vCPUs sharing a core's resources), not the
+/// exchange's.
+void BM_MpcFeedbackBesideComputeOnly(benchmark::State& st) {
+  std::atomic<bool> stop{false};
+  std::thread neighbour([&] {
+    Eigen::Matrix<double, 26, 26> a = Eigen::Matrix<double, 26, 26>::Constant(0.01), b = a;
+    while (!stop.load(std::memory_order_relaxed)) {
+      for (int i = 0; i < 1000; ++i) b = (a * b).eval() + a;
+      benchmark::DoNotOptimize(b(0, 0));
+    }
+  });
+  feedback_benchmark(st, false, true, true, true);
+  stop.store(true);
+  neighbour.join();
+}
+BENCHMARK(BM_MpcFeedbackBesideComputeOnly)->Arg(100)->Iterations(4000)->UseManualTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_MpcFeedbackBesideReplanner)->Arg(100)->Iterations(4000)->UseManualTime()->Unit(benchmark::kMicrosecond);
 // 400 replans = the first 4 s of the spiral
 BENCHMARK(BM_MpcReplanConstrained)->Arg(100)->Iterations(400)->UseManualTime()->Unit(benchmark::kMicrosecond);

@@ -257,6 +257,9 @@ TEST(MpcThreads, TheFeedbackFliesThePlansOfAReplannerBesideIt) {
   EXPECT_GT(r.ok, 500);
   EXPECT_LT(r.final_error_m, 0.02);
   EXPECT_EQ(st.requests, 150);
+  // the measured estimate is never below two replan periods (mpc_replanner.hpp, the floor
+  // that absorbs a stall longer than any before it), whatever this run's latencies were
+  EXPECT_GE(st.latency_estimate_s, 2.0 * mpc->options().replan_period - 1e-9);
 }
 
 TEST(MpcThreads, AStarvedReplannerLeavesTheFallbackFlyingAndTheFirstPlanInTimeRecovers) {
@@ -288,8 +291,11 @@ TEST(MpcThreads, AStarvedReplannerLeavesTheFallbackFlyingAndTheFirstPlanInTimeRe
   EXPECT_GE(st.observer_gaps, 1);
   EXPECT_EQ(r.failed, 0);
   EXPECT_GE(st.plans_received, 1);  // it recovered
-  // the starved 0.3 s and the 0.6 s after the last plan's end at least: fallback
-  EXPECT_GE(r.fallback, 300 + 600);
+  // the starved 0.3 s and, after the last plan's end, the rest at least: fallback. The last
+  // plan was requested by 1.0 s (at most a replan period after the stop's request), starts
+  // its L later and covers 0.2 s: it ends by 1.2 s + L + 10 ms
+  const int l_calls = static_cast<int>(std::ceil(st.latency_estimate_s / 1e-3 - 1e-9));
+  EXPECT_GE(r.fallback, 300 + 600 - l_calls - 10);
   EXPECT_GT(r.ok, 100);
   EXPECT_LT(r.final_error_m, 0.05);  // the LQR holds it after the plans end
 }

@@ -412,6 +412,11 @@ class MpcReplanner {
       return options_.latency;
     const double dt = options_.control_dt;
     double L = (std::ceil(1.5 * latency_estimate_ / dt - 1e-9) + 1.0) * dt;
+    // at least two replan periods: a stall longer than any before it (this host's come at
+    // 5-8x the median) still lands before the start, and a plan two periods ahead costs the
+    // spiral nothing measurable (README: 20 ms fixed, 0.00928 m against 0.00927 at zero)
+    const double floor = std::ceil(2.0 * options_.replan_period / dt - 1e-9) * dt;
+    if (L < floor) L = floor;
     const double cap = 0.25 * law_.h * static_cast<double>(solver_.horizon());
     if (L > cap) L = cap;
     if (L < dt) L = dt;

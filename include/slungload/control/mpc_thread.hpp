@@ -47,6 +47,9 @@ class MpcReplanThread {
     if (thread_.joinable()) thread_.join();
   }
   bool running() const { return thread_.joinable(); }
+  /// The thread's native handle while it runs (to pin it to a core or give it a priority:
+  /// pthread_setaffinity_np / pthread_setschedparam on Linux), as a flight stack would.
+  std::thread::native_handle_type native_handle() { return thread_.native_handle(); }
   /// Replans run by this thread since start() (the thread's count; read after stop()).
   long replans() const { return replans_; }
 
