@@ -218,13 +218,14 @@ int run_campaign(const Cli& c) {
   write_outputs(c.out, manifest, records);
   if (n == 1) {
     const nlohmann::json s = summarize(manifest, records);
-    std::printf("%-6s %8s %10s %12s %12s %12s\n", "ctrl", "runs", "success", "rms p50 [m]",
-                "rms p99 [m]", "max p99 [m]");
+    std::printf("%-6s %8s %10s %12s %12s %12s %12s\n", "ctrl", "runs", "success", "rms p50 [m]",
+                "rms p99 [m]", "max p99 [m]", "min T [N]");
     for (const auto& [name, j] : s["controllers"].items()) {
       const auto f = [](const nlohmann::json& v) { return v.is_null() ? -1.0 : v.get<double>(); };
-      std::printf("%-6s %8d %9.1f%% %12.4f %12.4f %12.4f\n", name.c_str(), j["runs"].get<int>(),
-                  100.0 * j["success_rate"].get<double>(), f(j["rms_error_m"]["p50"]),
-                  f(j["rms_error_m"]["p99"]), f(j["max_error_m"]["p99"]));
+      std::printf("%-6s %8d %9.1f%% %12.4f %12.4f %12.4f %12.4f\n", name.c_str(),
+                  j["runs"].get<int>(), 100.0 * j["success_rate"].get<double>(),
+                  f(j["rms_error_m"]["p50"]), f(j["rms_error_m"]["p99"]),
+                  f(j["max_error_m"]["p99"]), f(j["min_tension_n"]));
     }
   }
   std::fprintf(stderr, "campaign: wrote %s (%.1f s)\n", c.out.c_str(), seconds_since(t0));

@@ -403,6 +403,7 @@ nlohmann::json run_mpc(const Setup& s, io::OutputStage& out) {
   j["plans_received"] = st.plans_received;
   j["busy_skips"] = st.busy_skips;
   j["stale_requests"] = st.stale_requests;
+  j["warm_start_retries"] = st.warm_start_retries;
   j["observer_gaps"] = st.observer_gaps;
   j["feedback_time_us_median"] = f.metrics.step_time_us_median;
   j["feedback_time_us_p99"] = f.metrics.step_time_us_p99;

@@ -29,3 +29,13 @@ if(TARGET campaign)
             --out ${CMAKE_CURRENT_BINARY_DIR}/campaign_soak_short)
   set_tests_properties(campaign_soak_short PROPERTIES TIMEOUT 1500 COST 1000 LABELS apps)
 endif()
+
+# The retried warm start on seed 1's run 108 (test_campaign_retry.sh): two 3-s replays, with
+# and without the retry. Not in the sanitizer subset (a CVODE flight of the full MPC).
+if(TARGET campaign AND SLUNGLOAD_BASH AND NOT SLUNGLOAD_SANITIZER_SUBSET)
+  add_test(NAME campaign_replay_retry
+    COMMAND ${SLUNGLOAD_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/test_campaign_retry.sh
+            $<TARGET_FILE:campaign> ${CMAKE_CURRENT_BINARY_DIR}/campaign_replay_retry
+            ${PROJECT_SOURCE_DIR}/configs)
+  set_tests_properties(campaign_replay_retry PROPERTIES TIMEOUT 300 LABELS apps)
+endif()

@@ -64,6 +64,14 @@ for ctrl, s in summary["controllers"].items():
         import math
         p50 = done[math.ceil(0.5 * len(done)) - 1]
         assert abs(s["rms_error_m"]["p50"] - p50) <= 1e-8 * max(1.0, p50), (ctrl, s["rms_error_m"], p50)
+    # the lowest rope tension of any flight and of a successful one, from the rows
+    ts = [float(r["min_tension_n"]) for r in mine]
+    assert abs(s["min_tension_n"] - min(ts)) <= 1e-8, (ctrl, s["min_tension_n"], min(ts))
+    ts_ok = [float(r["min_tension_n"]) for r in mine if r["success"] == "1"]
+    if ts_ok:
+        assert abs(s["min_tension_success_n"] - min(ts_ok)) <= 1e-8, (ctrl, s["min_tension_success_n"])
+    else:
+        assert s["min_tension_success_n"] is None, (ctrl, s["min_tension_success_n"])
     # every success is completed, below the bound, with no failed step
     for r in mine:
         if r["success"] == "1":

@@ -347,6 +347,15 @@ TEST(ConfigMpcLatency, TheThreeModesAreReadAndBadValuesNameTheKey) {
     EXPECT_TRUE(contains(e, "mpc.replan_blend")) << v << ": " << e;
   }
   EXPECT_EQ(to_json(c).at("mpc").at("latency").get<std::string>(), "measured");
+  // the retried warm start: on unless the key says false; a non-boolean is named
+  EXPECT_TRUE(slungload::io::parse_config("").mpc.retry_warm_start);
+  c = slungload::io::parse_config("[mpc]\nretry_warm_start = false\n");
+  EXPECT_FALSE(c.mpc.retry_warm_start);
+  EXPECT_FALSE(to_json(c).at("mpc").at("retry_warm_start").get<bool>());
+  for (const char* v : {"1", "\"yes\""}) {
+    const std::string e = load_error(std::string("[mpc]\nretry_warm_start = ") + v + "\n");
+    EXPECT_TRUE(contains(e, "mpc.retry_warm_start")) << v << ": " << e;
+  }
   EXPECT_EQ(slungload::io::parse_config("[mpc]\nlatency = 0\n").mpc.latency_mode, "zero");
   EXPECT_EQ(slungload::io::parse_config("").mpc.latency_mode, "zero");  // the default
   for (const char* v : {"-0.001", "2.0", "nan", "inf", "\"fast\"", "true"}) {

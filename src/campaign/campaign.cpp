@@ -494,6 +494,9 @@ nlohmann::json summarize(const nlohmann::json& manifest, const std::vector<RunRe
     int n = 0, ok = 0;
     std::vector<double> rms, mx;
     std::map<std::string, int> reasons;
+    // the lowest rope tension of any flight, and of a successful one (issue 20's measure of
+    // how close the ropes came to slack); NaN-free: a record without one is skipped
+    double min_t = std::numeric_limits<double>::infinity(), min_t_ok = min_t;
     const RunRecord* worst = nullptr;
     // worst case: a failed flight ranks above every success; among equals the larger max
     // error; ties by run index (deterministic)
@@ -509,6 +512,10 @@ nlohmann::json summarize(const nlohmann::json& manifest, const std::vector<RunRe
       ++n;
       if (r.success) ++ok;
       else ++reasons[r.reason];
+      if (std::isfinite(r.min_tension_n)) {
+        min_t = std::min(min_t, r.min_tension_n);
+        if (r.success) min_t_ok = std::min(min_t_ok, r.min_tension_n);
+      }
       if (r.status == "completed") {
         rms.push_back(r.rms_error_m);
         mx.push_back(r.max_error_m);
@@ -523,6 +530,9 @@ nlohmann::json summarize(const nlohmann::json& manifest, const std::vector<RunRe
     j["rms_error_m"] = percentiles(rms);
     j["max_error_m"] = percentiles(mx);
     j["failure_reasons"] = reasons;
+    j["min_tension_n"] = std::isfinite(min_t) ? nlohmann::json(min_t) : nlohmann::json(nullptr);
+    j["min_tension_success_n"] =
+        std::isfinite(min_t_ok) ? nlohmann::json(min_t_ok) : nlohmann::json(nullptr);
     if (worst != nullptr) j["worst"] = to_json(*worst);
     per[name.get<std::string>()] = j;
   }

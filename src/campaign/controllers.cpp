@@ -133,6 +133,7 @@ MpcSetupOptions mpc_setup_options(const io::ExperimentConfig& c) {
   mo.latency = ms.latency_mode == "fixed" ? ms.latency : 0.0;
   mo.interpolate_controls = ms.interpolate_controls;
   mo.replan_blend = ms.replan_blend;
+  mo.retry_warm_start = ms.retry_warm_start;
   o.constraints = c.constraints.enabled;
   o.constraint_spec = constraint_spec(c);
   return o;

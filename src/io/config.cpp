@@ -229,7 +229,7 @@ ExperimentConfig from_table(const toml::table& root, const std::filesystem::path
                 "reference_shape", "payload_position_weight", "estimate_disturbance",
                 "disturbance_time_constant", "disturbance_max_force", "disturbance_delay_steps",
                 "disturbance_rotor_time_constant", "latency", "interpolate_controls",
-                "replan_blend"});
+                "replan_blend", "retry_warm_start"});
     read(*t, p, "horizon", c.mpc.horizon);
     read(*t, p, "knot_dt", c.mpc.knot_dt);
     read(*t, p, "replan_period", c.mpc.replan_period);
@@ -244,6 +244,7 @@ ExperimentConfig from_table(const toml::table& root, const std::filesystem::path
     read(*t, p, "disturbance_rotor_time_constant", c.mpc.disturbance_rotor_time_constant);
     read(*t, p, "interpolate_controls", c.mpc.interpolate_controls);
     read(*t, p, "replan_blend", c.mpc.replan_blend);
+    read(*t, p, "retry_warm_start", c.mpc.retry_warm_start);
     if (const toml::node* n = t->get("latency")) {
       if (n->is_string())
         set_latency(c.mpc, *n->value<std::string>(), p + "latency");
@@ -749,7 +750,8 @@ nlohmann::json to_json(const ExperimentConfig& c) {
               {"latency", c.mpc.latency_mode == "fixed" ? nlohmann::json(c.mpc.latency)
                                                         : nlohmann::json(c.mpc.latency_mode)},
               {"interpolate_controls", c.mpc.interpolate_controls},
-              {"replan_blend", c.mpc.replan_blend}};
+              {"replan_blend", c.mpc.replan_blend},
+              {"retry_warm_start", c.mpc.retry_warm_start}};
   j["constraints"] = {{"enabled", c.constraints.enabled},
                       {"min_tension", c.constraints.min_tension},
                       {"max_tilt_deg", c.constraints.max_tilt_deg},

@@ -78,6 +78,8 @@ struct MpcSettings {
   /// [s] >= 0: a new plan starts from the command flown, the difference fading out over this
   /// time (MpcOptions::replan_blend); 0: off
   double replan_blend = 0.0;
+  /// retry a replan that went non-finite from the warm start (MpcOptions::retry_warm_start)
+  bool retry_warm_start = true;
 };
 
 /// Sets m.latency_mode and m.latency from "zero", "measured" or a number of seconds in

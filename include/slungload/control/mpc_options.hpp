@@ -58,6 +58,10 @@ struct MpcOptions {
   /// measured state (feedback_warm_start() in the class); false: the shifted controls alone
   /// (the open-loop rollout of the real-time iteration in its textbook form).
   bool feedback_warm_start = true;
+  /// A replan whose solve turns non-finite from the warm start is solved again, multipliers
+  /// cleared, from the last plan's shifted controls alone and then from the trim controls
+  /// (MpcStats::warm_start_retries); false: it counts as failed at once.
+  bool retry_warm_start = true;
   /// Accept a replan that ends at its iteration budget without converging (kIterationLimit):
   /// the real-time iteration's normal case. false: only a converged replan is flown.
   bool accept_iteration_limit = true;
@@ -151,6 +155,7 @@ struct MpcStats {
   /// and dropped for the next fresh one
   std::int64_t stale_requests = 0;
   std::int64_t deadline_misses = 0;
+  std::int64_t warm_start_retries = 0;  ///< solves repeated after a non-finite one (retry_warm_start)
   int iterations_last = 0;             ///< iLQR iterations of the last replan
   std::int64_t iterations_total = 0;
   double replan_time_last_s = 0.0;     ///< compute time (Clock) of the last replan

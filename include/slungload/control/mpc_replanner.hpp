@@ -313,21 +313,10 @@ class MpcReplanner {
       const double elapsed = (t_p - last.t_start) / law_.h;  // in knots; need not be whole
       // in [0, H]: past the plan's end every knot takes its last control (and the casts
       // below stay in range whatever t is)
-      const double shift = elapsed > 0.0 ? std::min(elapsed, static_cast<double>(H)) : 0.0;
-      for (int i = 0; i < H; ++i) {
-        const double s = shift + static_cast<double>(i);
-        const long j = static_cast<long>(s + 1e-9);  // a whole shift stays on its knot
-        if (j >= H - 1) {
-          solver_.set_control(i, last.u[static_cast<std::size_t>(H - 1)]);
-          continue;
-        }
-        const std::size_t k = static_cast<std::size_t>(j);
-        const Scalar frac = static_cast<Scalar>(std::max(0.0, s - static_cast<double>(j)));
-        warm_u_ = last.u[k] + frac * (last.u[k + 1] - last.u[k]);
-        solver_.set_control(i, warm_u_);
-      }
-      if (options_.feedback_warm_start) feedback_warm_start(last, xp_, shift);
-      solver_.shift_constraint_state(shift);  // the multipliers move with the plan
+      shift_ = elapsed > 0.0 ? std::min(elapsed, static_cast<double>(H)) : 0.0;
+      shifted_controls(last, shift_);
+      if (options_.feedback_warm_start) feedback_warm_start(last, xp_, shift_);
+      solver_.shift_constraint_state(shift_);  // the multipliers move with the plan
     } else {
       solver_.set_controls(u_trim_);
     }
@@ -338,7 +327,22 @@ class MpcReplanner {
     // 3. iterations
     const bool cold = !have && options_.cold_start_iterations > 0;
     if (cold) solver_.set_budget(options_.cold_start_iterations, options_.cold_start_updates);
-    const IlqrStatus status = ref_ok ? solver_.solve(xp_) : IlqrStatus::kNonFinite;
+    IlqrStatus status = ref_ok ? solver_.solve(xp_) : IlqrStatus::kNonFinite;
+    // 3b. a solve that went non-finite from the warm start (a rollout through the rope
+    //     angles' singular region, a state far off the plan) is retried, multipliers cleared,
+    //     from the last plan's controls shifted without the feedback rollout, then from the
+    //     trim controls: at most three solves in a replan, only when it would fail
+    if (status == IlqrStatus::kNonFinite && ref_ok && have && options_.retry_warm_start) {
+      for (int attempt = 0; attempt < 2 && status == IlqrStatus::kNonFinite; ++attempt) {
+        if (attempt == 0)
+          shifted_controls(ex.plans.published(), shift_);
+        else
+          solver_.set_controls(u_trim_);
+        solver_.reset_multipliers();
+        ++st.warm_start_retries;
+        status = solver_.solve(xp_);
+      }
+    }
     if (cold) solver_.set_budget(options_.iterations, 1);
     st.last_solve = status;
     st.iterations_last = solver_.stats().iterations;
@@ -467,6 +471,24 @@ class MpcReplanner {
   ///   x_0 = x,   u_i = sat(u_w,i + K_w,i (x_i - x_w,i)),   x_{i+1} = f(x_i, u_i),
   /// (x_w, u_w, K_w) the plan in force shifted by `shift` knots (x_w linear between knots,
   /// K_w of the knot the shifted time falls in; past the plan's end its last knot). The
+  /// The last plan's controls shifted by `shift` knots (need not be whole: interpolated
+  /// between its knots; past its end its last control) as the solver's controls.
+  void shifted_controls(const Plan& last, double shift) noexcept {
+    const int H = solver_.horizon();
+    for (int i = 0; i < H; ++i) {
+      const double s = shift + static_cast<double>(i);
+      const long j = static_cast<long>(s + 1e-9);  // a whole shift stays on its knot
+      if (j >= H - 1) {
+        solver_.set_control(i, last.u[static_cast<std::size_t>(H - 1)]);
+        continue;
+      }
+      const std::size_t k = static_cast<std::size_t>(j);
+      const Scalar frac = static_cast<Scalar>(std::max(0.0, s - static_cast<double>(j)));
+      warm_u_ = last.u[k] + frac * (last.u[k + 1] - last.u[k]);
+      solver_.set_control(i, warm_u_);
+    }
+  }
+
   /// iLQR then starts from a trajectory the plan's feedback keeps near the plan, instead of
   /// the open-loop rollout of u_w from x, which diverges from any state off the plan where
   /// the system is unstable (a quadrotor's attitude is) and so fails the replan exactly when
@@ -514,6 +536,7 @@ class MpcReplanner {
   InputVec warm_u_;
   StateVec wx_ = StateVec::Zero(), wxp_ = StateVec::Zero(), wxn_ = StateVec::Zero();
   StateVec xp_ = StateVec::Zero();  ///< the predicted state the plan starts from
+  double shift_ = 0.0;              ///< knots from the last plan's start to this one's
   double latency_estimate_ = 0.01;  ///< kExternal: the largest measured latency [s]
   bool have_warm_latency_ = false;  ///< latency_estimate_ is measured (not reset()'s guess)
   bool held_ = false;               ///< publish_at_start: a finished plan waits in back()

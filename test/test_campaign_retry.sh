@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# The retried warm start (MpcOptions::retry_warm_start) on a recorded case: run 108 of the
+# seed-1 figure-eight campaign (every perturbation, the rope-tension floor), whose replans go
+# non-finite from 0.9 s, its rope angle beta_1 then runs to the singular 90 deg and the plant
+# stops at 1.03 s. Flown again by its run seed for 3 s: with the retry (the default) the flight
+# completes inside the success bound; with [mpc] retry_warm_start = false it fails singular.
+# Both directions are checked, so a retry that stopped working, or a case that stopped
+# needing it, fails this test.
+# Usage: test_campaign_retry.sh <campaign binary> <work dir> <configs dir>
+set -euo pipefail
+bin="$1" work="$2" configs="$3"
+rm -rf "$work" && mkdir -p "$work" && cd "$work"
+seed=3903004537503226708
+fail() { echo "test_campaign_retry: $*" >&2; exit 1; }
+cp "$configs/constrained.toml" on.toml
+{ cat "$configs/constrained.toml"; printf '\n[mpc]\nretry_warm_start = false\n'; } > off.toml
+run() {  # config, out dir: prints the replay's verdict line
+  "$bin" replay --run-seed "$seed" --controllers mpc --config "$1" --duration 3 --quiet \
+    --out "$2" 2>&1 | grep 'campaign replay: mpc' || true
+}
+on=$(run on.toml on)
+off=$(run off.toml off)
+echo "with the retry:    $on"
+echo "without the retry: $off"
+case "$on" in *"mpc ok"*) ;; *) fail "with the retry the flight failed: $on" ;; esac
+case "$off" in *"singular configuration"*) ;; *) fail "without the retry it did not fail singular: $off" ;; esac
+python3 - <<'PY' || fail "the retry counts are wrong"
+import json
+on = json.load(open("on/replay.json"))["flights"]["mpc"]
+off = json.load(open("off/replay.json"))["flights"]["mpc"]
+print("failed replans with / without the retry:", on["failed_replans"], off["failed_replans"])
+assert off["failed_replans"] > 0, off
+assert on["failed_replans"] < off["failed_replans"], (on, off)
+PY
+echo "retry ok"
