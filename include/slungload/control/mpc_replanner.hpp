@@ -466,12 +466,7 @@ class MpcReplanner {
     }
   }
 
-  /// 1b. The closed-loop warm start: the shifted plan's own feedback law rolled out on the
-  /// model from the (predicted) measured state,
-  ///   x_0 = x,   u_i = sat(u_w,i + K_w,i (x_i - x_w,i)),   x_{i+1} = f(x_i, u_i),
-  /// (x_w, u_w, K_w) the plan in force shifted by `shift` knots (x_w linear between knots,
-  /// K_w of the knot the shifted time falls in; past the plan's end its last knot). The
-  /// The last plan's controls shifted by `shift` knots (need not be whole: interpolated
+  /// 1a. The last plan's controls shifted by `shift` knots (need not be whole: interpolated
   /// between its knots; past its end its last control) as the solver's controls.
   void shifted_controls(const Plan& last, double shift) noexcept {
     const int H = solver_.horizon();
@@ -489,6 +484,11 @@ class MpcReplanner {
     }
   }
 
+  /// 1b. The closed-loop warm start: the shifted plan's own feedback law rolled out on the
+  /// model from the (predicted) measured state,
+  ///   x_0 = x,   u_i = sat(u_w,i + K_w,i (x_i - x_w,i)),   x_{i+1} = f(x_i, u_i),
+  /// (x_w, u_w, K_w) the plan in force shifted by `shift` knots (x_w linear between knots,
+  /// K_w of the knot the shifted time falls in; past the plan's end its last knot). The
   /// iLQR then starts from a trajectory the plan's feedback keeps near the plan, instead of
   /// the open-loop rollout of u_w from x, which diverges from any state off the plan where
   /// the system is unstable (a quadrotor's attitude is) and so fails the replan exactly when
