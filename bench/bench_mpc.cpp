@@ -169,10 +169,11 @@ void feedback_benchmark(benchmark::State& st, bool beside, bool observer = true,
   bool pinned = false, realtime = false;
   int saved_policy = 0;
   sched_param saved_param{};
+  int second = 0;  // the replanner's core when pinned
   if (beside && pin) {
     int first = 0;
     while (first < CPU_SETSIZE && !CPU_ISSET(first, &cpus)) ++first;
-    int second = first + 1;
+    second = first + 1;
     while (second < CPU_SETSIZE && !CPU_ISSET(second, &cpus)) ++second;
     pthread_getaffinity_np(pthread_self(), sizeof saved, &saved);
     cpu_set_t one;
@@ -183,18 +184,22 @@ void feedback_benchmark(benchmark::State& st, bool beside, bool observer = true,
     sched_param rt{};
     rt.sched_priority = sched_get_priority_max(SCHED_FIFO) - 1;
     realtime = pthread_setschedparam(pthread_self(), SCHED_FIFO, &rt) == 0;
-    if (!replanner.start()) {
-      pthread_setschedparam(pthread_self(), saved_policy, &saved_param);
-      pthread_setaffinity_np(pthread_self(), sizeof saved, &saved);
-      st.SkipWithError("no replanner thread");
-      return;
-    }
+  }
+  const auto unpin = [&] {  // this thread's placement and priority as they were
+    if (!(beside && pin)) return;
+    pthread_setschedparam(pthread_self(), saved_policy, &saved_param);
+    pthread_setaffinity_np(pthread_self(), sizeof saved, &saved);
+  };
+  if (beside && !replanner.start()) {
+    unpin();
+    st.SkipWithError("no replanner thread");
+    return;
+  }
+  if (beside && pin) {
+    cpu_set_t one;
     CPU_ZERO(&one);
     CPU_SET(second, &one);
     pinned = pinned && pthread_setaffinity_np(replanner.native_handle(), sizeof one, &one) == 0;
-  } else if (beside && !replanner.start()) {
-    st.SkipWithError("no replanner thread");
-    return;
   }
   const Clock::time_point start = Clock::now();
   for (auto _ : st) {
@@ -237,10 +242,7 @@ void feedback_benchmark(benchmark::State& st, bool beside, bool observer = true,
     }
   }
   replanner.stop();
-  if (beside && pin) {
-    pthread_setschedparam(pthread_self(), saved_policy, &saved_param);
-    pthread_setaffinity_np(pthread_self(), sizeof saved, &saved);
-  }
+  unpin();
   std::sort(times.begin(), times.end());
   const auto q = [&](double f) { return sorted_quantile(times, f); };
   st.counters["feedback_us_median"] = q(0.5);

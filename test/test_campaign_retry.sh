@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The retried warm start (MpcOptions::retry_warm_start) on a recorded case: run 108 of the
 # seed-1 figure-eight campaign (every perturbation, the rope-tension floor), whose replans go
-# non-finite from 0.9 s, its rope angle beta_1 then runs to the singular 90 deg and the plant
-# stops at 1.03 s. Flown again by its run seed for 3 s: with the retry (the default) the flight
+# non-finite (57 of them) while its rope angle beta_1 runs towards the singular 90 deg, and
+# the plant stops there at 1.03 s. Flown again by its run seed for 3 s: with the retry (the default) the flight
 # completes inside the success bound; with [mpc] retry_warm_start = false it fails singular.
 # Both directions are checked, so a retry that stopped working, or a case that stopped
 # needing it, fails this test.

@@ -302,6 +302,7 @@ class MpcReplanner {
       }
     }
     const bool have = ex.plans.has_published();
+    double shift = 0.0;  // knots from the last plan's start to this one's
     const double L = plan_latency();
     const double t_p = r.t + L;
     // 0. the state the plan starts from: the measurement predicted over L
@@ -313,10 +314,10 @@ class MpcReplanner {
       const double elapsed = (t_p - last.t_start) / law_.h;  // in knots; need not be whole
       // in [0, H]: past the plan's end every knot takes its last control (and the casts
       // below stay in range whatever t is)
-      shift_ = elapsed > 0.0 ? std::min(elapsed, static_cast<double>(H)) : 0.0;
-      shifted_controls(last, shift_);
-      if (options_.feedback_warm_start) feedback_warm_start(last, xp_, shift_);
-      solver_.shift_constraint_state(shift_);  // the multipliers move with the plan
+      shift = elapsed > 0.0 ? std::min(elapsed, static_cast<double>(H)) : 0.0;
+      shifted_controls(last, shift);
+      if (options_.feedback_warm_start) feedback_warm_start(last, xp_, shift);
+      solver_.shift_constraint_state(shift);  // the multipliers move with the plan
     } else {
       solver_.set_controls(u_trim_);
     }
@@ -335,7 +336,7 @@ class MpcReplanner {
     if (status == IlqrStatus::kNonFinite && ref_ok && have && options_.retry_warm_start) {
       for (int attempt = 0; attempt < 2 && status == IlqrStatus::kNonFinite; ++attempt) {
         if (attempt == 0)
-          shifted_controls(ex.plans.published(), shift_);
+          shifted_controls(ex.plans.published(), shift);
         else
           solver_.set_controls(u_trim_);
         solver_.reset_multipliers();
@@ -417,7 +418,7 @@ class MpcReplanner {
     const double dt = options_.control_dt;
     double L = (std::ceil(1.5 * latency_estimate_ / dt - 1e-9) + 1.0) * dt;
     // at least two replan periods: a stall longer than any before it (this host's come at
-    // 5-8x the median) still lands before the start, and a plan two periods ahead costs the
+    // 7-15x the median) still lands before the start, and a plan two periods ahead costs the
     // spiral nothing measurable (README: 20 ms fixed, 0.00928 m against 0.00927 at zero)
     const double floor = std::ceil(2.0 * options_.replan_period / dt - 1e-9) * dt;
     if (L < floor) L = floor;
@@ -536,7 +537,6 @@ class MpcReplanner {
   InputVec warm_u_;
   StateVec wx_ = StateVec::Zero(), wxp_ = StateVec::Zero(), wxn_ = StateVec::Zero();
   StateVec xp_ = StateVec::Zero();  ///< the predicted state the plan starts from
-  double shift_ = 0.0;              ///< knots from the last plan's start to this one's
   double latency_estimate_ = 0.01;  ///< kExternal: the largest measured latency [s]
   bool have_warm_latency_ = false;  ///< latency_estimate_ is measured (not reset()'s guess)
   bool held_ = false;               ///< publish_at_start: a finished plan waits in back()
