@@ -19,11 +19,20 @@
 # test_linearization, test_embedded, test_reference_shape) and the header checks are not built
 # here: they allocate nothing, read no file and start no thread, and the model, DARE and solver
 # code they check runs under the sanitizers in the closed-loop suites. scripts/test.sh runs them.
-# Scaled: campaign_soak_short flies 16 s here instead of 60 (SLUNGLOAD_SOAK_SHORT_ARGS: 1 s
-# hover, the ramp, two 5-s figure-eight windows, every check; 30 s took about 5 min under the
-# sanitizers), campaign_cli 0.5-s flights instead of 1.5 s (SLUNGLOAD_CAMPAIGN_TEST_SECONDS:
+# Scaled: campaign_soak_short flies 11 s here instead of 60 (SLUNGLOAD_SOAK_SHORT_ARGS: 1 s
+# hover, the 3-s ramp, two 3-s figure-eight windows and every check; 16 s took 180 s under
+# the sanitizers), campaign_cli 0.5-s flights instead of 1.5 s (SLUNGLOAD_CAMPAIGN_TEST_SECONDS:
 # the same shard, merge, replay and bad-input checks; 1.5 s took about 5 min), and
-# Mpc.NoAllocationOver100000ControlSteps 20,000 steps (205 s for 100,000).
+# Mpc.NoAllocationOver100000ControlSteps 20,000 steps (205 s for 100,000), and
+# spiral_sim_determinism 1-s flights instead of 2 s (SLUNGLOAD_DETERMINISM_SECONDS; 2 s took
+# 150 s). Three long gtest flights are not run here (the -E list `long` below; 105-115 s each
+# under the sanitizers, a third of the stage's test time): each repeats, for longer, code that
+# shorter cases run here: OffsetFree.EstimationRemovesTheSteadyHoverOffsetUnderConstantWind
+# (the estimator: OffsetFree.ANonFiniteMeasurementDoesNotPoisonTheEstimate and the campaign's
+# offset-free flights), Mpc.TheQuasiStaticReferenceTracksTheFigureEightCloserThanTheTrimReference
+# (the MPC on the figure-eight: spiral_sim_determinism, campaign_soak_short) and
+# IlqrWarmStart.ConvergesFromTheLqrRolloutAfterALargeOffset (the slung-load iLQR from an
+# offset: test_ilqr_spiral's other cases, test_ilqr_constraints). scripts/test.sh runs them.
 # The Cortex-M7 tests (embedded_firmware, embedded_target_vs_host: arm-none-eabi-gcc and QEMU,
 # no host code of this build involved) are not registered here (test_embedded is in the
 # subset left out); the -E below keeps them out should they ever be. They run in test.sh.
@@ -57,13 +66,17 @@ cmake -S "$here" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release \
   -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" \
   -DSLUNGLOAD_WITH_SUNDIALS=ON -DSLUNGLOAD_WITH_IPOPT=ON -DSLUNGLOAD_BUILD_APPS=ON \
   -DSLUNGLOAD_BUILD_TESTS=ON -DSLUNGLOAD_BUILD_BENCH=OFF -DSLUNGLOAD_FUZZ=ON \
-  "-DSLUNGLOAD_SOAK_SHORT_ARGS=--duration;16;--hover;1;--window;5" \
-  -DSLUNGLOAD_CAMPAIGN_TEST_SECONDS=0.5 -DSLUNGLOAD_SANITIZER_SUBSET=ON > /dev/null
+  "-DSLUNGLOAD_SOAK_SHORT_ARGS=--duration;11;--hover;1;--window;3" \
+  -DSLUNGLOAD_CAMPAIGN_TEST_SECONDS=0.5 -DSLUNGLOAD_DETERMINISM_SECONDS=1 \
+  -DSLUNGLOAD_SANITIZER_SUBSET=ON > /dev/null
 cmake --build "$build" -j "$jobs" ${targets[@]+"${targets[@]}"}
 t1=$(date +%s)
 echo "sanitize: build $((t1 - t0)) s" >&2
 [ "$build_only" -eq 1 ] && exit 0
+long='OffsetFree\.EstimationRemovesTheSteadyHoverOffsetUnderConstantWind'
+long+='|Mpc\.TheQuasiStaticReferenceTracksTheFigureEightCloserThanTheTrimReference'
+long+='|IlqrWarmStart\.ConvergesFromTheLqrRolloutAfterALargeOffset'
 ctest --test-dir "$build" --output-on-failure -j "$jobs" \
-  -E '^(embedded_firmware|embedded_target_vs_host)$'
+  -E "^(embedded_firmware|embedded_target_vs_host|$long)\$"
 t2=$(date +%s)
 echo "sanitize: ctest $((t2 - t1)) s (build $((t1 - t0)) s)" >&2

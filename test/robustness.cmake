@@ -18,9 +18,10 @@ endif()
 # The soak check, short: 60 s of MPC flight (5 s hover, then the figure-eight) in a 2 m/s
 # wind with gusts, 10-s windows; campaign soak exits 1 when a check fails (an allocation in
 # a control call, memory growth, drift, an incomplete flight). The hour: README.
-# SLUNGLOAD_SOAK_SHORT_ARGS: scripts/sanitize.sh flies 16 s (1 s hover, 5-s windows: the
+# SLUNGLOAD_SOAK_SHORT_ARGS: scripts/sanitize.sh flies 11 s (1 s hover, 3-s windows: the
 # ramp and two figure-eight windows, so every check runs: allocations, memory, drift; the 60 s
-# flight took over 15 min under ASan+UBSan at -O1 on the loaded 2-core machine, 30 s about 5).
+# flight took over 15 min under ASan+UBSan at -O1 on the loaded 2-core machine, 30 s about 5,
+# 16 s 3).
 set(SLUNGLOAD_SOAK_SHORT_ARGS "--duration;60;--hover;5;--window;10" CACHE STRING
     "Flight of the campaign_soak_short test (campaign soak options, a CMake list)")
 if(TARGET campaign)

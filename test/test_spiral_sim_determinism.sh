@@ -4,10 +4,11 @@
 #   spiral_sim --controller all --duration 2 --no-timing --reference figure8
 # twice each into separate folders and requires `diff -r` to find no difference (every CSV,
 # every summary, comparison.json), and that --no-timing left no wall-clock key in the files.
-#   sh test_spiral_sim_determinism.sh SPIRAL_SIM WORKDIR
+#   sh test_spiral_sim_determinism.sh SPIRAL_SIM WORKDIR [SECONDS]   (SECONDS: default 2)
 set -u
 exe=$1
 dir=$2
+seconds=${3:-2}
 rm -rf "$dir"
 mkdir -p "$dir" || exit 1
 failures=0
@@ -18,7 +19,7 @@ fail() {
 for ref in spiral figure8; do
   for k in 1 2; do
     out="$dir/${ref}_$k"
-    if ! "$exe" --controller all --duration 2 --reference "$ref" --no-timing --out "$out" \
+    if ! "$exe" --controller all --duration "$seconds" --reference "$ref" --no-timing --out "$out" \
          > "$dir/${ref}_$k.stdout" 2> "$dir/${ref}_$k.stderr"; then
       fail "$ref run $k: exit $?: $(tail -n 3 "$dir/${ref}_$k.stderr")"
     fi
@@ -45,4 +46,4 @@ if [ "$failures" -ne 0 ]; then
   echo "$failures failure(s)" >&2
   exit 1
 fi
-echo "spiral_sim determinism: spiral and figure8, --controller all, 2 s: identical files"
+echo "spiral_sim determinism: spiral and figure8, --controller all, ${seconds} s: identical files"
