@@ -7,4 +7,7 @@ include(${CMAKE_CURRENT_SOURCE_DIR}/spiral_sim.cmake)
 add_executable(reference_envelope reference_envelope.cpp)
 target_link_libraries(reference_envelope PRIVATE slungload::core slungload_instances
   slungload_warnings CLI11::CLI11)
+if(SLUNGLOAD_SANITIZER_SUBSET)  # no test runs it: not built by the sanitizer stage (52 s)
+  set_target_properties(reference_envelope PROPERTIES EXCLUDE_FROM_ALL ON)
+endif()
 include(${CMAKE_CURRENT_SOURCE_DIR}/campaign.cmake)

@@ -267,8 +267,8 @@ int run_soak_cmd(const SoakCli& c) {
   io::ExperimentConfig cfg;
   if (!c.config.empty()) cfg = io::load_config(c.config);
   SoakProbe probe{&arm_allocations, &allocations};
-  std::fprintf(stderr, "campaign soak: %.0f s of MPC flight (hover %.0f s, then the figure-eight), "
-               "wind %.1f m/s + gusts %.1f m/s, windows of %.0f s\n", c.o.duration_s, c.o.hover_s,
+  std::fprintf(stderr, "campaign soak: %g s of MPC flight (hover %g s, then the figure-eight), "
+               "wind %.1f m/s + gusts %.1f m/s, windows of %g s\n", c.o.duration_s, c.o.hover_s,
                c.o.wind_m_s, c.o.gust_m_s, c.o.window_s);
   const auto t0 = std::chrono::steady_clock::now();
   const SoakResult r = run_soak(cfg, c.o, probe, [&](const SoakWindow& w) {

@@ -19,10 +19,12 @@
 # test_linearization, test_embedded, test_reference_shape) and the header checks are not built
 # here: they allocate nothing, read no file and start no thread, and the model, DARE and solver
 # code they check runs under the sanitizers in the closed-loop suites. scripts/test.sh runs them.
-# Scaled: campaign_soak_short flies 11 s here instead of 60 (SLUNGLOAD_SOAK_SHORT_ARGS: 1 s
-# hover, the 3-s ramp, two 3-s figure-eight windows and every check; 16 s took 180 s under
-# the sanitizers), campaign_cli 0.5-s flights instead of 1.5 s (SLUNGLOAD_CAMPAIGN_TEST_SECONDS:
-# the same shard, merge, replay and bad-input checks; 1.5 s took about 5 min), and
+# Scaled: campaign_soak_short flies 9 s here instead of 60 (SLUNGLOAD_SOAK_SHORT_ARGS: 0.5 s
+# hover, the 3-s ramp, two 2.5-s figure-eight windows and every check; 16 s took 180 s under
+# the sanitizers), campaign_cli 3 runs of 0.5 s instead of 5 of 1.5 s
+# (SLUNGLOAD_CAMPAIGN_TEST_SECONDS, SLUNGLOAD_CAMPAIGN_TEST_RUNS: the same shard, merge,
+# replay and bad-input checks; 5 runs of 1.5 s took about 5 min, 5 of 0.5 s 140 s),
+# reference_envelope, which no test runs, not built (apps/CMakeLists.txt), and
 # Mpc.NoAllocationOver100000ControlSteps 20,000 steps (205 s for 100,000), and
 # spiral_sim_determinism 1-s flights instead of 2 s (SLUNGLOAD_DETERMINISM_SECONDS; 2 s took
 # 150 s). Three long gtest flights are not run here (the -E list `long` below; 105-115 s each
@@ -66,8 +68,9 @@ cmake -S "$here" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release \
   -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" \
   -DSLUNGLOAD_WITH_SUNDIALS=ON -DSLUNGLOAD_WITH_IPOPT=ON -DSLUNGLOAD_BUILD_APPS=ON \
   -DSLUNGLOAD_BUILD_TESTS=ON -DSLUNGLOAD_BUILD_BENCH=OFF -DSLUNGLOAD_FUZZ=ON \
-  "-DSLUNGLOAD_SOAK_SHORT_ARGS=--duration;11;--hover;1;--window;3" \
-  -DSLUNGLOAD_CAMPAIGN_TEST_SECONDS=0.5 -DSLUNGLOAD_DETERMINISM_SECONDS=1 \
+  "-DSLUNGLOAD_SOAK_SHORT_ARGS=--duration;9;--hover;0.5;--window;2.5" \
+  -DSLUNGLOAD_CAMPAIGN_TEST_SECONDS=0.5 -DSLUNGLOAD_CAMPAIGN_TEST_RUNS=3 \
+  -DSLUNGLOAD_DETERMINISM_SECONDS=1 \
   -DSLUNGLOAD_SANITIZER_SUBSET=ON > /dev/null
 cmake --build "$build" -j "$jobs" ${targets[@]+"${targets[@]}"}
 t1=$(date +%s)

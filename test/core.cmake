@@ -5,7 +5,7 @@ if(NOT SLUNGLOAD_SANITIZER_SUBSET)
 # one translation unit per header, built as part of the tests.
 # The core's layers (include/slungload/<layer>/); sim/ and trim/ are the adapters' headers
 # (they need SUNDIALS / Ipopt) and are compiled by their own targets.
-set(_core_layers model solvers control reference closed_loop)
+set(_core_layers linalg model solvers control reference closed_loop)
 set(_globs ${PROJECT_SOURCE_DIR}/include/slungload/slungload.hpp)
 foreach(l ${_core_layers})
   list(APPEND _globs ${PROJECT_SOURCE_DIR}/include/slungload/${l}/*.hpp)

@@ -6,11 +6,13 @@ find_program(SLUNGLOAD_BASH bash)
 if(TARGET campaign AND SLUNGLOAD_BASH)
   # SLUNGLOAD_CAMPAIGN_TEST_SECONDS: each flight's length (scripts/sanitize.sh: 0.5 s, the
   # 1.5 s flights took over 5 min under ASan+UBSan; every check is the same)
+  # SLUNGLOAD_CAMPAIGN_TEST_RUNS: the campaign's runs (scripts/sanitize.sh: 3 instead of 5)
   set(SLUNGLOAD_CAMPAIGN_TEST_SECONDS 1.5 CACHE STRING "Flight time of the campaign_cli runs [s]")
+  set(SLUNGLOAD_CAMPAIGN_TEST_RUNS 5 CACHE STRING "Runs of the campaign_cli campaigns (>= 3)")
   add_test(NAME campaign_cli
     COMMAND ${SLUNGLOAD_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/test_campaign.sh
             $<TARGET_FILE:campaign> ${CMAKE_CURRENT_BINARY_DIR}/campaign_cli
-            ${SLUNGLOAD_CAMPAIGN_TEST_SECONDS})
+            ${SLUNGLOAD_CAMPAIGN_TEST_SECONDS} ${SLUNGLOAD_CAMPAIGN_TEST_RUNS})
   # COST: started first by a parallel ctest (the longest tests; under the sanitizers minutes)
   set_tests_properties(campaign_cli PROPERTIES TIMEOUT 1500 COST 1000 LABELS apps)
 endif()
@@ -18,7 +20,7 @@ endif()
 # The soak check, short: 60 s of MPC flight (5 s hover, then the figure-eight) in a 2 m/s
 # wind with gusts, 10-s windows; campaign soak exits 1 when a check fails (an allocation in
 # a control call, memory growth, drift, an incomplete flight). The hour: README.
-# SLUNGLOAD_SOAK_SHORT_ARGS: scripts/sanitize.sh flies 11 s (1 s hover, 3-s windows: the
+# SLUNGLOAD_SOAK_SHORT_ARGS: scripts/sanitize.sh flies 9 s (0.5 s hover, 2.5-s windows: the
 # ramp and two figure-eight windows, so every check runs: allocations, memory, drift; the 60 s
 # flight took over 15 min under ASan+UBSan at -O1 on the loaded 2-core machine, 30 s about 5,
 # 16 s 3).

@@ -2,17 +2,21 @@
 # campaign end to end (ctest campaign_cli): determinism across --jobs, shards merged == one
 # process byte for byte, replay by run seed, the summary recomputed from the rows, and bad
 # input (exit 2 naming the option, nothing written).
-# Usage: test_campaign.sh CAMPAIGN_BINARY WORK_DIR [FLIGHT_SECONDS]
-# FLIGHT_SECONDS (default 1.5) is each flight's length; the sanitizer build flies 0.5 s
-# (SLUNGLOAD_CAMPAIGN_TEST_SECONDS, test/robustness.cmake): every check is the same.
+# Usage: test_campaign.sh CAMPAIGN_BINARY WORK_DIR [FLIGHT_SECONDS [RUNS]]
+# FLIGHT_SECONDS (default 1.5) is each flight's length and RUNS (default 5, at least 3: the
+# replay takes run 2, the shards one run each at least) the campaign's runs; the sanitizer
+# build flies 3 runs of 0.5 s (SLUNGLOAD_CAMPAIGN_TEST_SECONDS, SLUNGLOAD_CAMPAIGN_TEST_RUNS,
+# test/robustness.cmake): every check is the same.
 set -euo pipefail
 bin="$1"
 work="$2"
 dur="${3:-1.5}"
+runs="${4:-5}"
+[ "$runs" -ge 3 ] || { echo "test_campaign.sh: RUNS must be at least 3" >&2; exit 2; }
 rm -rf "$work"
 mkdir -p "$work"
 cd "$work"
-common=(--reference figure8 --duration "$dur" --runs 5 --seed 7 --quiet)
+common=(--reference figure8 --duration "$dur" --runs "$runs" --seed 7 --quiet)
 fail() { echo "FAIL: $*" >&2; exit 1; }
 
 # 1. determinism: one thread and two threads write identical folders
@@ -22,7 +26,8 @@ diff -r one two || fail "--jobs 1 and --jobs 2 differ"
 for f in runs.csv runs.json campaign.json campaign_summary.json; do
   [ -s "one/$f" ] || fail "missing one/$f"
 done
-[ "$(wc -l < one/runs.csv)" -eq 16 ] || fail "runs.csv: expected a header and 15 rows"
+[ "$(wc -l < one/runs.csv)" -eq $((3 * runs + 1)) ] ||
+  fail "runs.csv: expected a header and $((3 * runs)) rows"
 
 # 2. shards 1..3 merged (given out of order) == the unsharded campaign, byte for byte
 for k in 1 2 3; do "$bin" "${common[@]}" --jobs 1 --shard "$k/3" --out "s$k" >/dev/null; done
@@ -37,22 +42,23 @@ if "$bin" merge s1 s2 --out bad1 2>err.txt; then fail "merge of 2 of 3 shards su
 grep -q "shards missing: 3" err.txt || fail "merge: no 'shards missing' message: $(cat err.txt)"
 if "$bin" merge s1 s1 s2 s3 --out bad2 2>err.txt; then fail "merge with a repeated shard succeeded"; fi
 grep -q "given twice" err.txt || fail "merge: no 'given twice' message: $(cat err.txt)"
-"$bin" --reference figure8 --duration "$dur" --runs 5 --seed 8 --quiet --jobs 1 --shard 3/3 \
+"$bin" --reference figure8 --duration "$dur" --runs "$runs" --seed 8 --quiet --jobs 1 --shard 3/3 \
   --controllers lqr,ilqr,mpc --out other3 >/dev/null
 if "$bin" merge s1 s2 other3 --out bad3 2>err.txt; then fail "merge across seeds succeeded"; fi
 grep -q "different campaign" err.txt || fail "merge: no 'different campaign' message: $(cat err.txt)"
 for d in bad1 bad2 bad3; do [ ! -e "$d" ] || fail "a failed merge wrote $d"; done
 
 # 4. the summary from the rows (python, independent of the C++ summary code)
-python3 - one <<'EOF'
+python3 - one "$runs" <<'EOF'
 import csv, json, sys
 d = sys.argv[1]
+nruns = int(sys.argv[2])
 rows = list(csv.DictReader(open(f"{d}/runs.csv")))
 summary = json.load(open(f"{d}/campaign_summary.json"))
 for ctrl, s in summary["controllers"].items():
     mine = [r for r in rows if r["controller"] == ctrl]
     ok = sum(int(r["success"]) for r in mine)
-    assert s["runs"] == len(mine) == 5, (ctrl, s["runs"], len(mine))
+    assert s["runs"] == len(mine) == nruns, (ctrl, s["runs"], len(mine))
     assert s["successes"] == ok, (ctrl, s["successes"], ok)
     reasons = {}
     for r in mine:

@@ -1,16 +1,20 @@
 #!/usr/bin/env bash
-# The retried warm start (MpcOptions::retry_warm_start) on a recorded case: run 108 of the
-# seed-1 figure-eight campaign (every perturbation, the rope-tension floor), whose replans go
-# non-finite (57 of them) while its rope angle beta_1 runs towards the singular 90 deg, and
-# the plant stops there at 1.03 s. Flown again by its run seed for 3 s: with the retry (the default) the flight
-# completes inside the success bound; with [mpc] retry_warm_start = false it fails singular.
-# Both directions are checked, so a retry that stopped working, or a case that stopped
-# needing it, fails this test.
+# The retried warm start (MpcOptions::retry_warm_start) on a recorded case: run 112 of the
+# seed-1 figure-eight campaign (every perturbation, the rope-tension floor), one of the five
+# seed-1 replays the retry was chosen on. Without the retry its replans go non-finite (48 of
+# them in 3 s) and the plant stops singular at 0.76 s; with it (the default) the flight
+# completes inside the success bound. Both directions are checked, so a retry that stopped
+# working, or a case that stopped needing it, fails this test.
+# (Until the backward pass's block-order products this test flew run 108, seed
+# 3903004537503226708. Their different round-off moved that marginal case: with the retry it
+# now passes its singular point, 1.06 s without, but its rope goes slack at 2.39 s, a failure
+# of the tension margin that issue 20 tracks, not of the retry. docs/constraints.md lists the
+# five replays with both builds.)
 # Usage: test_campaign_retry.sh <campaign binary> <work dir> <configs dir>
 set -euo pipefail
 bin="$1" work="$2" configs="$3"
 rm -rf "$work" && mkdir -p "$work" && cd "$work"
-seed=3903004537503226708
+seed=3927115505607289685
 fail() { echo "test_campaign_retry: $*" >&2; exit 1; }
 cp "$configs/constrained.toml" on.toml
 { cat "$configs/constrained.toml"; printf '\n[mpc]\nretry_warm_start = false\n'; } > off.toml

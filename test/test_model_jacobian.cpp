@@ -164,14 +164,24 @@ TEST_P(ModelJacobian, StructuredLqProductsMatchTheDenseProducts) {
         for (int i = j + 1; i < kNx; ++i) P(j, i) = P(i, j);
       VectorX pv;
       for (int i = 0; i < kNx; ++i) pv(i) = nd(rng) * 100.0;
+      // the products take and give P, p, H, g in the model's product order (lq_index: the
+      // state entry at each position; the inputs after the states): permute here with an
+      // explicit permutation matrix, independently of the model's own indexing
+      Eigen::Matrix<double, kNx + kNu, kNx + kNu> Pi = decltype(Pi)::Zero();
+      for (int k = 0; k < kNx; ++k) Pi(k, SlungLoadDiscrete::lq_index(k)) = 1.0;
+      for (int j = 0; j < kNu; ++j) Pi(kNx + j, kNx + j) = 1.0;
+      ASSERT_TRUE((Pi * Pi.transpose()).isIdentity(0.0)) << "lq_index must be a permutation";
+      const MatrixXX Pis = Pi.topLeftCorner<kNx, kNx>();
+      const MatrixXX Po = Pis * P * Pis.transpose();
+      const VectorX po = Pis * pv;
       SlungLoadDiscrete::LqHessian H;
       SlungLoadDiscrete::LqGradient g, g2;
-      model.lq_products(c, P, pv, H, g);
-      model.lq_gradient(c, pv, g2);
+      model.lq_products(c, Po, po, H, g);
+      model.lq_gradient(c, po, g2);
       Eigen::Matrix<double, kNx, kNx + kNu> AB;
       AB << A, B;
-      const SlungLoadDiscrete::LqHessian Hd = AB.transpose() * P * AB;
-      const SlungLoadDiscrete::LqGradient gd = AB.transpose() * pv;
+      const SlungLoadDiscrete::LqHessian Hd = Pi * (AB.transpose() * P * AB) * Pi.transpose();
+      const SlungLoadDiscrete::LqGradient gd = Pi * (AB.transpose() * pv);
       ASSERT_TRUE(H == H.transpose()) << "H must be exactly symmetric";
       ASSERT_TRUE(g == g2);
       // scale: |A|^2 |P| bounds every entry's summands

@@ -31,6 +31,7 @@
 #include <Eigen/Core>
 #include <unsupported/Eigen/AutoDiff>  // acceleration_jacobian_autodiff (the oracle)
 
+#include "slungload/linalg/column_product.hpp"
 #include "slungload/model/model.hpp"
 #include "slungload/model/model_jacobian.hpp"
 
@@ -301,100 +302,108 @@ class BasicSlungLoadDiscrete {
   }
 
   // ---- optional part of the contract: structured LQ products from the cache ---------------
-  // A model with the cache may also provide, for a symmetric P (n x n) and p (n),
+  // A model with the cache may also provide, for a symmetric P (n x n) and p (n) given in its
+  // product order (position k holds the state entry lq_index(k); the inputs follow the n
+  // states unpermuted),
   //   lq_products(c, P, p, H, g):  H = [A B]^T P [A B]  ((n+m) x (n+m), exactly symmetric),
   //                                g = [A B]^T p
   //   lq_gradient(c, p, g):        g = [A B]^T p
-  // which the iLQR backward pass uses instead of forming A and B (ilqr.hpp). For the
-  // semi-implicit Euler step, in (q, qdot) block order, [A B] = L Z with
-  //   L = [I  hI; 0  I],   Z = [I 0 0; 0 I 0] + [0; C],   C = h [Aq Av Bu] = h J (13 x 28 active)
-  // so with Pt = L^T P L = [P11, h P11 + P12; h P11 + P21, h^2 P11 + h (P12 + P21) + P22]
-  // and Y = Pt(:, qdot) C (26 x 28):
-  //   H = [Pt 0; 0 0] + [Y; 0] + [Y; 0]^T + C^T Y(qdot, :),   g = [L^T p; 0] + C^T (L^T p)(qdot)
-  // about 19,000 multiply-adds against 53,000 for the dense [A B]^T P [A B].
+  // with A, B, H, g in the same order. The iLQR backward pass uses them instead of forming A
+  // and B (ilqr.hpp), and keeps P, p, the weights and the gains of a knot in that order (it
+  // permutes the state error in and the gains out, 26 + 208 moves a knot, instead of
+  // gathering P and scattering H, about 4,000 strided moves a knot). For the slung load the
+  // order is the block order (q, qdot): P = [P11 P12; P21 P22] is four contiguous blocks. For
+  // the semi-implicit Euler step, in that order, [A B] = L Z with
+  //   L = [I  hI; 0  I],   Z = [I 0 0; 0 I 0] + [0; C],   C = h [Aq Av Bu] = h J
+  // where C (13 x 34) is zero but in the 28 columns of J: those of q_3..q_12 (block-order
+  // columns 3..12), qdot_3..qdot_12 and u (columns 16..33; the xi_P columns are zero by
+  // translation invariance). With Pt = L^T P L = [P11, h P11 + P12; h P11 + P21,
+  // h^2 P11 + h (P12 + P21) + P22] and Y = Pt(:, qdot) J' (26 x 28, J' = h J):
+  //   H = [Pt 0; 0 0] + Yf + Yf^T + J'^T Y(qdot, :) placed in the active rows and columns,
+  //   g = [L^T p; 0] + J'^T (L^T p)(qdot) in the active entries,
+  // where Yf is Y placed in the active columns. Every term is a contiguous block product:
+  // about 9,500 multiply-adds for Y and 7,100 for the lower block triangle of J'^T Y(qdot, :)
+  // (the upper is its mirror), against 53,000 for the dense [A B]^T P [A B].
   using LqHessian = Eigen::Matrix<S, kNx + kNu, kNx + kNu>;
   using LqGradient = Eigen::Matrix<S, kNx + kNu, 1>;
+  /// The state entry at position k (0 <= k < n) of the products' order: q, then qdot.
+  static constexpr int lq_index(int k) { return k < kNq ? x_pos(k) : x_vel(k - kNq); }
 
   void lq_products(const LinearizationCache& c, const StateMat& P, const StateVec& p,
                    LqHessian& H, LqGradient& g) const {
-    constexpr int n = kNq, na = kNumAccelInputs;
+    constexpr int n = kNq, na = kNumAccelInputs, nr = kNq - 3;
     const S h = static_cast<S>(dt_);
-    Eigen::Matrix<S, n, n> P11, P12, P22;
-    for (int j = 0; j < n; ++j)
-      for (int i = 0; i < n; ++i) {
-        P11(i, j) = P(x_pos(i), x_pos(j));
-        P12(i, j) = P(x_pos(i), x_vel(j));
-        P22(i, j) = P(x_vel(i), x_vel(j));
-      }
-    // Pt = L^T P L (P symmetric: P21 = P12^T)
+    const auto P11 = P.template topLeftCorner<n, n>();
+    const auto P12 = P.template topRightCorner<n, n>();
+    const auto P22 = P.template bottomRightCorner<n, n>();
     // Pt(:, qdot) = [Pt12; Pt22] stacked (2n = 26 rows: one product of even height, which
-    // vectorises fully, instead of two of 13)
+    // vectorises fully, instead of two of 13). Pt22 entry (i, j) is summed in the same order
+    // as (j, i), so with P == P^T it is exactly symmetric.
     Eigen::Matrix<S, 2 * n, n> Ptv;
-    Ptv.template topRows<n>() = P12;
-    Ptv.template topRows<n>().noalias() += h * P11;
-    Ptv.template bottomRows<n>() = P22;
-    Ptv.template bottomRows<n>().noalias() += (h * h) * P11;
-    Ptv.template bottomRows<n>().noalias() += h * (P12 + P12.transpose());
-    const auto Pt12 = Ptv.template topRows<n>();
-    const auto Pt22 = Ptv.template bottomRows<n>();
+    Ptv.template topRows<n>() = P12 + h * P11;
+    Ptv.template bottomRows<n>() = (P22 + (h * h) * P11) + h * (P12 + P12.transpose());
     const Eigen::Matrix<S, n, na> C = h * c.J;
     Eigen::Matrix<S, 2 * n, na> Y;
-    Y.noalias() = Ptv.lazyProduct(C);  // Pt(:, qdot) C: rows q, then rows qdot
-    const auto Yq = Y.template topRows<n>();
-    const auto Yv = Y.template bottomRows<n>();
-    Eigen::Matrix<S, na, na> Wm;
-    Wm.noalias() = C.transpose().lazyProduct(Yv);
-    // block-order index of the active column a of C
-    const auto out_index = [](int a) {
-      return a < n - 3 ? x_pos(a + 3) : a < 2 * (n - 3) ? x_vel(a - (n - 3) + 3) : kNx + (a - 2 * (n - 3));
-    };
-    H.setZero();
-    for (int j = 0; j < n; ++j)
-      for (int i = 0; i < n; ++i) {
-        H(x_pos(i), x_pos(j)) = P11(i, j);
-        H(x_pos(i), x_vel(j)) = Pt12(i, j);
-        H(x_vel(i), x_pos(j)) = Pt12(j, i);
-        H(x_vel(i), x_vel(j)) = Pt22(i, j);
-      }
-    for (int a = 0; a < na; ++a) {
-      const int ca = out_index(a);
-      for (int i = 0; i < n; ++i) {
-        H(x_pos(i), ca) += Yq(i, a);
-        H(ca, x_pos(i)) += Yq(i, a);
-        H(x_vel(i), ca) += Yv(i, a);
-        H(ca, x_vel(i)) += Yv(i, a);
-      }
-    }
-    for (int b = 0; b < na; ++b) {  // lower triangle of C^T Yv, mirrored: H exactly symmetric
-      const int cb = out_index(b);
-      H(cb, cb) += Wm(b, b);
-      for (int a = b + 1; a < na; ++a) {
-        const int ca = out_index(a);
-        H(ca, cb) += Wm(a, b);
-        H(cb, ca) = H(ca, cb);
-      }
-    }
+    linalg::column_product(Ptv, C, Y);  // Pt(:, qdot) C: rows q, then rows qdot
+    // [Pt 0; 0 0] + Yf + Yf^T: Y's columns added to the active columns (contiguous), its
+    // transpose to the active rows. An entry with one active index gets one term, the same on
+    // both sides of the diagonal; an entry with two gets two, summed in different orders on
+    // the two sides, and the mirroring of the last step makes those exactly equal.
+    H.template topLeftCorner<n, n>() = P11;
+    H.template block<n, n>(0, n) = Ptv.template topRows<n>();
+    H.template block<n, n>(n, 0) = Ptv.template topRows<n>().transpose();
+    H.template block<n, n>(n, n) = Ptv.template bottomRows<n>();
+    H.template block<2 * n, nr>(0, 3) += Y.template leftCols<nr>();
+    H.template block<2 * n, nr>(0, n + 3) += Y.template middleCols<nr>(nr);
+    H.template block<nr, 2 * n>(3, 0) += Y.template leftCols<nr>().transpose();
+    H.template block<nr, 2 * n>(n + 3, 0) += Y.template middleCols<nr>(nr).transpose();
+    H.template topRightCorner<2 * n, kNu>() = Y.template rightCols<kNu>();
+    H.template bottomLeftCorner<kNu, 2 * n>() = Y.template rightCols<kNu>().transpose();
+    H.template bottomRightCorner<kNu, kNu>().setZero();
+    // + C^T Y(qdot, :) in the active rows and columns: the column groups of J (q_3..12,
+    // qdot_3..12, u) sit at block-order columns 3, 16 and 26. The lower block triangle is
+    // formed, each off-diagonal block's mirror copied over and each diagonal block's upper
+    // triangle copied from its lower: every pair of active entries, and so H, is exactly
+    // symmetric.
+    const Eigen::Matrix<S, na, n> Yvt = Y.template bottomRows<n>().transpose();
+    add_mirrored<nr, nr>(H, Yvt, C, 0, 0, 3, 3);
+    add_mirrored<nr, nr>(H, Yvt, C, nr, 0, n + 3, 3);
+    add_mirrored<kNu, nr>(H, Yvt, C, 2 * nr, 0, 2 * n, 3);
+    add_mirrored<nr, nr>(H, Yvt, C, nr, nr, n + 3, n + 3);
+    add_mirrored<kNu, nr>(H, Yvt, C, 2 * nr, nr, 2 * n, n + 3);
+    add_mirrored<kNu, kNu>(H, Yvt, C, 2 * nr, 2 * nr, 2 * n, 2 * n);
     lq_gradient(c, p, g);
   }
 
   void lq_gradient(const LinearizationCache& c, const StateVec& p, LqGradient& g) const {
-    constexpr int n = kNq;
+    constexpr int n = kNq, nr = kNq - 3;
     const S h = static_cast<S>(dt_);
-    Eigen::Matrix<S, n, 1> pv;
-    for (int i = 0; i < n; ++i) {
-      g(x_pos(i)) = p(x_pos(i));
-      pv(i) = h * p(x_pos(i)) + p(x_vel(i));
-      g(x_vel(i)) = pv(i);
-    }
-    const Eigen::Matrix<S, kNumAccelInputs, 1> w = h * (c.J.transpose().lazyProduct(pv));
-    for (int i = 3; i < n; ++i) {
-      g(x_pos(i)) += w(jac_q(i));
-      g(x_vel(i)) += w(jac_qd(i));
-    }
-    for (int j = 0; j < kNu; ++j) g(kNx + j) = w(jac_u(j));
+    g.template head<n>() = p.template head<n>();
+    g.template segment<n>(n) = h * p.template head<n>() + p.template tail<n>();
+    const Eigen::Matrix<S, kNumAccelInputs, 1> w =
+        h * (c.J.transpose().lazyProduct(g.template segment<n>(n)));
+    g.template segment<nr>(3) += w.template head<nr>();
+    g.template segment<nr>(n + 3) += w.template segment<nr>(nr);
+    g.template tail<kNu>() = w.template tail<kNu>();
   }
 
  private:
+  /// H(r0.., c0..) += Yvt(a0.., :) C(:, b0..) (an R x Cn block of C^T Y(qdot, :), r0 >= c0),
+  /// then the block's mirror (c0.., r0..) set to its transpose; a diagonal block (r0 == c0)
+  /// gets its upper triangle from its lower.
+  template <int R, int Cn, class Yt, class Cm>
+  static void add_mirrored(LqHessian& H, const Yt& Yvt, const Cm& C, int a0, int b0, int r0,
+                           int c0) {
+    linalg::column_product_add(Yvt.template middleRows<R>(a0), C.template middleCols<Cn>(b0),
+                               H.template block<R, Cn>(r0, c0));
+    if (r0 != c0) {
+      H.template block<Cn, R>(c0, r0) = H.template block<R, Cn>(r0, c0).transpose();
+    } else {
+      for (int j = 0; j < Cn; ++j)
+        for (int i = j + 1; i < R; ++i) H(c0 + j, r0 + i) = H(r0 + i, c0 + j);
+    }
+  }
+
   /// RK4 step and its Jacobian by the chain rule through the stages (see the top). The
   /// stages are those of rk4_step(), operation for operation, so x_next equals step()'s.
   void linearize_rk4(const StateVec& x, const InputVec& u, StateVec& x_next, StateMat& A,

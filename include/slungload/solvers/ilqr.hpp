@@ -180,6 +180,7 @@ class Ilqr {
     qf_diag_.setOnes();
     r_diag_.setOnes();
     lux_zero_.setZero();
+    set_product_order_weights();
     u_min_.setConstant(-std::numeric_limits<Scalar>::infinity());
     u_max_.setConstant(std::numeric_limits<Scalar>::infinity());
     x0_.setZero();
@@ -285,6 +286,7 @@ class Ilqr {
     q_diag_ = Q.diagonal();
     qf_diag_ = Qf.diagonal();
     r_diag_ = R.diagonal();
+    set_product_order_weights();
     return true;
   }
   const StateMat& state_weight() const { return Q_; }
@@ -767,27 +769,53 @@ class Ilqr {
     return cache_mode_ == CacheMode::kCompact ? compact_cache_[i] : scratch_cache_;
   }
 
-  /// qf_ at knot i from the model's structured products with P_, p_.
+  /// The state entry at position k of the structured products' order (discrete.hpp
+  /// lq_index); the identity for a model without them.
+  static constexpr int lq_index(int k) {
+    if constexpr (kHasLqProducts)
+      return Model::lq_index(k);
+    else
+      return k;
+  }
+  /// Q, Qf and their diagonals in the products' order (the structured backward pass keeps
+  /// P, p, the Q-function and the gains of a knot in that order).
+  void set_product_order_weights() {
+    for (int j = 0; j < kN; ++j) {
+      qo_diag_(j) = q_diag_(lq_index(j));
+      qfo_diag_(j) = qf_diag_(lq_index(j));
+      for (int i = 0; i < kN; ++i) {
+        Qo_(i, j) = Q_(lq_index(i), lq_index(j));
+        Qfo_(i, j) = Qf_(lq_index(i), lq_index(j));
+      }
+    }
+  }
+  /// out(k) = v(lq_index(k)): a state-order vector in the products' order.
+  static void to_product_order(const StateVec& v, StateVec& out) {
+    for (int k = 0; k < kN; ++k) out(k) = v(lq_index(k));
+  }
+
+  /// qf_ at knot i from the model's structured products with P_, p_ (products' order).
   void structured_q_function(std::size_t i) {
     if constexpr (kHasLqProducts) {
       model_.lq_products(current_cache(i), P_, p_, lq_H_, lq_g_);
-      riccati_q_function_from_products<kN, kM, Scalar>(lq_H_, lq_g_, Q_, lux_zero_, R_, lx_, lu_,
-                                                       qf_);
+      riccati_q_function_from_products<kN, kM, Scalar>(lq_H_, lq_g_, Qo_, lux_zero_, R_, lx_,
+                                                       lu_, qf_);
     } else {
       (void)i;
     }
   }
 
   /// riccati_expected_change at knot i with A^T p0, B^T p0 from the model's lq_gradient.
-  void structured_expected_change(std::size_t i, Scalar& d1, Scalar& d2) {
+  void structured_expected_change(std::size_t i, const GainMat& K, Scalar& d1, Scalar& d2) {
     if constexpr (kHasLqProducts) {
       model_.lq_gradient(current_cache(i), p0_, lq_g_);
       const StateVec ATp0 = lq_g_.template head<kN>();
       const InputVec BTp0 = lq_g_.template tail<kM>();
-      riccati_expected_change_from_products<kN, kM, Scalar>(ATp0, BTp0, lx_, lu_, qf_, K_[i],
+      riccati_expected_change_from_products<kN, kM, Scalar>(ATp0, BTp0, lx_, lu_, qf_, K,
                                                             k_[i], p0_, d1, d2);
     } else {
       (void)i;
+      (void)K;
       (void)d1;
       (void)d2;
     }
@@ -829,6 +857,8 @@ class Ilqr {
   InputWeight R_;
   bool diagonal_weights_ = true;  ///< Q, Qf, R diagonal: element-wise products on hot paths
   StateVec q_diag_, qf_diag_;
+  StateMat Qo_, Qfo_;          ///< Q, Qf in the structured products' order (lq_index)
+  StateVec qo_diag_, qfo_diag_;
   InputVec r_diag_;
   GainMat lux_zero_;
   InputVec u_min_, u_max_;
@@ -860,7 +890,8 @@ class Ilqr {
   // backward-pass workspace
   StateMat A_, P_;
   InputMat B_;
-  StateVec x_next_, e_, lx_, p_, p0_;
+  StateVec x_next_, e_, eo_, lx_, p_, p0_;
+  GainMat Ko_;  ///< the knot's gain in the products' order (structured pass)
   InputVec du_, lu_, lo_, hi_;
   InputWeight Huu_;
   GainMat Hux_;
@@ -882,18 +913,32 @@ typename Ilqr<Model, Storage, Clock>::BackwardResult Ilqr<Model, Storage, Clock>
     double mu, bool unconstrained_pass) {
   BackwardResult r;
   const std::size_t N = idx(horizon_);
-  e_ = x_[N] - xref_[N];
-  P_ = Qf_;
-  if (diagonal_weights_)
-    p_ = qf_diag_.cwiseProduct(e_);
-  else
-    p_.noalias() = Qf_ * e_;
-  p0_ = p_;
   const bool use_box = bounded_ && !unconstrained_pass;
   const bool state_reg = options_.regularization == IlqrRegularization::kState;
   // structured products (discrete.hpp lq_products) when the model offers them; the state
-  // regularisation needs A and B themselves and takes the dense path
+  // regularisation needs A and B themselves and takes the dense path. The structured pass
+  // keeps P_, p_, p0_, lx_, the Q-function and the knot's gain Ko_ in the products' order
+  // (lq_index: for the slung load (q, qdot) blocks): the state error is permuted in (eo_),
+  // the gain out into K_ (state order); the weights were permuted once (Qo_, qo_diag_).
   const bool structured = kHasLqProducts && model_compact_cacheable() && !state_reg;
+  const StateMat& Qs = structured ? Qo_ : Q_;
+  const StateVec& qs_diag = structured ? qo_diag_ : q_diag_;
+  e_ = x_[N] - xref_[N];
+  if (structured) {
+    to_product_order(e_, eo_);
+    P_ = Qfo_;
+    if (diagonal_weights_)
+      p_ = qfo_diag_.cwiseProduct(eo_);
+    else
+      p_.noalias() = Qfo_ * eo_;
+  } else {
+    P_ = Qf_;
+    if (diagonal_weights_)
+      p_ = qf_diag_.cwiseProduct(e_);
+    else
+      p_.noalias() = Qf_ * e_;
+  }
+  p0_ = p_;
   for (int t = horizon_ - 1; t >= 0; --t) {
     const std::size_t i = idx(t);
     if (structured)
@@ -901,13 +946,18 @@ typename Ilqr<Model, Storage, Clock>::BackwardResult Ilqr<Model, Storage, Clock>
     else
       linearize_knot(i);
     if (t < cached_from_ && cache_mode_ != CacheMode::kNone) cached_from_ = t;
+    GainMat& K = structured ? Ko_ : K_[i];
     e_ = x_[i] - xref_[i];
+    if (structured) {
+      to_product_order(e_, eo_);
+      e_ = eo_;
+    }
     du_ = u_[i] - uref_[i];
     if (diagonal_weights_) {
-      lx_ = q_diag_.cwiseProduct(e_);
+      lx_ = qs_diag.cwiseProduct(e_);
       lu_ = r_diag_.cwiseProduct(du_);
     } else {
-      lx_.noalias() = Q_.lazyProduct(e_);
+      lx_.noalias() = Qs.lazyProduct(e_);
       lu_.noalias() = R_.lazyProduct(du_);
     }
     // augmented Lagrangian (constraints.hpp): the gradient max(0, lambda + rho c) dc into
@@ -923,6 +973,12 @@ typename Ilqr<Model, Storage, Clock>::BackwardResult Ilqr<Model, Storage, Clock>
       }
       if (active_rows > 0) {
         evaluate_constraints(t, x_[i], u_[i], true, cw_);
+        if (structured) {  // the state columns of the Jacobian in the products' order
+          for (int row = 0; row < constraint_rows_; ++row) {
+            to_product_order(cw_.cx.row(row).transpose(), eo_);
+            cw_.cx.row(row) = eo_.transpose();
+          }
+        }
         for (int row = 0; row < constraint_rows_; ++row) {
           if (!(al_w_(row) > Scalar(0))) continue;
           lx_.noalias() += al_w_(row) * cw_.cx.row(row).transpose();
@@ -970,14 +1026,14 @@ typename Ilqr<Model, Storage, Clock>::BackwardResult Ilqr<Model, Storage, Clock>
         return r;
       }
       k_[i] = qp_.x;
-      qp_.solve_free(Hux_, K_[i]);
-      K_[i] = -K_[i];
+      qp_.solve_free(Hux_, K);
+      K = -K;
       r.clamped += kM - qp_.num_free;
     } else {
       qreg_.Quu = Huu_;
       qreg_.Qux = Hux_;
       qreg_.Qu = qf_.Qu;
-      const RiccatiStatus s = riccati_gains<kN, kM, Scalar>(qreg_, Scalar(0), K_[i], k_[i], ws_);
+      const RiccatiStatus s = riccati_gains<kN, kM, Scalar>(qreg_, Scalar(0), K, k_[i], ws_);
       if (s != RiccatiStatus::kOk) {
         r.non_finite = (s == RiccatiStatus::kNonFinite) || !qf_.Quu.allFinite();
         return r;
@@ -985,11 +1041,13 @@ typename Ilqr<Model, Storage, Clock>::BackwardResult Ilqr<Model, Storage, Clock>
     }
     // expected change of the LQ model under du = K dx + alpha k (riccati.hpp)
     if (structured)
-      structured_expected_change(i, r.dV1, r.dV2);
+      structured_expected_change(i, K, r.dV1, r.dV2);
     else
-      riccati_expected_change<kN, kM, Scalar>(A_, B_, lx_, lu_, qf_, K_[i], k_[i], p0_, r.dV1,
+      riccati_expected_change<kN, kM, Scalar>(A_, B_, lx_, lu_, qf_, K, k_[i], p0_, r.dV1,
                                               r.dV2);
-    riccati_value<kN, kM, Scalar>(qf_, K_[i], k_[i], P_, p_);
+    riccati_value<kN, kM, Scalar>(qf_, K, k_[i], P_, p_);
+    if (structured)  // the gain in state order
+      for (int k = 0; k < kN; ++k) K_[i].col(lq_index(k)) = Ko_.col(k);
     const Scalar ff = k_[i].template lpNorm<Eigen::Infinity>() /
                       (Scalar(1) + u_[i].template lpNorm<Eigen::Infinity>());
     r.feedforward_norm = std::max(r.feedforward_norm, ff);

@@ -14,6 +14,7 @@
 // Gauss-Jordan, which is also the PD test; a failure is reported, never thrown).
 #include <Eigen/Core>
 
+#include "slungload/linalg/column_product.hpp"
 #include "slungload/solvers/box_qp.hpp"
 
 namespace slungload {
@@ -107,7 +108,8 @@ inline RiccatiStatus riccati_gains(const QFunction<N, M, S>& qf, S mu,
   if (!spd_inverse<M, S>(ws.Quu_inv)) {
     return qf.Quu.allFinite() ? RiccatiStatus::kNotPositiveDefinite : RiccatiStatus::kNonFinite;
   }
-  K.noalias() = -(ws.Quu_inv.lazyProduct(qf.Qux));
+  linalg::column_product(ws.Quu_inv, qf.Qux, K);
+  K = -K;
   k.noalias() = -(ws.Quu_inv.lazyProduct(qf.Qu));
   if (!K.allFinite() || !k.allFinite()) return RiccatiStatus::kNonFinite;
   return RiccatiStatus::kOk;
@@ -136,10 +138,14 @@ inline void riccati_value(const QFunction<N, M, S>& qf, const Eigen::Matrix<S, M
   // n x m product instead of two, and P(i, j) = sym(Qxx)(i, j) + (KtG(i, j) + KtG(j, i)) is
   // the same sum for (j, i), so P == P^T exactly. Small fixed sizes: coefficient-based
   // (lazy) products, which the profile shows beat Eigen's blocked GEMM here.
+  // (column_product: the output column in registers; K^T copied once so that its columns
+  // are contiguous)
   Eigen::Matrix<S, M, N> G = qf.Qux;
-  G.noalias() += S(0.5) * qf.Quu.lazyProduct(K);
+  const Eigen::Matrix<S, M, M> half_Quu = S(0.5) * qf.Quu;  // exact: a power of two
+  linalg::column_product_add(half_Quu, K, G);
+  const Eigen::Matrix<S, N, M> Kt = K.transpose();
   Eigen::Matrix<S, N, N> KtG;
-  KtG.noalias() = K.transpose().lazyProduct(G);
+  linalg::column_product(Kt, G, KtG);
   for (int j = 0; j < N; ++j)
     for (int i = 0; i < N; ++i)
       P(i, j) = S(0.5) * (qf.Qxx(i, j) + qf.Qxx(j, i)) + (KtG(i, j) + KtG(j, i));
