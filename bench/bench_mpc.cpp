@@ -34,6 +34,7 @@
 #include "slungload/model/hover.hpp"
 #include "slungload/control/lqr.hpp"
 #include "slungload/control/mpc.hpp"
+#include "slungload/control/knot_worker.hpp"
 #include "slungload/control/mpc_thread.hpp"
 #include "slungload/solvers/slung_load_constraints.hpp"
 #include "slungload/reference/reference.hpp"
@@ -83,10 +84,22 @@ double sorted_quantile(const std::vector<double>& v, double f) {
   return v.empty() ? 0.0 : v[static_cast<std::size_t>(f * static_cast<double>(v.size() - 1))];
 }
 
-void replan_benchmark(benchmark::State& st, bool constrained) {
+void replan_benchmark(benchmark::State& st, bool constrained, bool two_threads = false) {
   const Scenario sc;
   auto mpc = make_mpc(st, sc, MpcOptions{});
   if (!mpc) return;
+  // two_threads: the knots' linearisation shared with a KnotWorker thread (the replan's
+  // results are bit for bit those of one thread: test_mpc_threads)
+  std::unique_ptr<KnotWorker> worker;
+  if (two_threads) {
+    cpu_set_t cpus;
+    if (sched_getaffinity(0, sizeof cpus, &cpus) != 0 || CPU_COUNT(&cpus) < 2) {
+      st.SkipWithError("needs two cores: run bench_mpc --benchmark_filter=TwoThreads without taskset");
+      return;
+    }
+    worker = std::make_unique<KnotWorker>();
+    mpc->solver().set_parallel_for(worker->parallel_for());
+  }
   if (constrained && !add_slung_load_constraints(mpc->solver(), SlungLoadConstraintSpec{})) {
     st.SkipWithError("constraints refused");
     return;
@@ -126,8 +139,16 @@ void replan_benchmark(benchmark::State& st, bool constrained) {
   st.counters["workspace_bytes"] = static_cast<double>(mpc->workspace_bytes());
   st.counters["bytes_per_knot"] =
       static_cast<double>(Ilqr<SlungLoadDiscrete>::bytes_per_knot() + mpc->solver().cache_bytes_per_knot());
+  if (worker) {
+    st.counters["worker_chunks"] = static_cast<double>(worker->worker_chunks());
+    mpc->solver().set_parallel_for(ParallelFor{});
+  }
 }
 void BM_MpcReplan(benchmark::State& st) { replan_benchmark(st, false); }
+/// The same replan with the linearisation on two threads (section 3 of issue 21), and the
+/// one-thread replan again right after it in the same process, for a side-by-side pair.
+void BM_MpcReplanTwoThreads(benchmark::State& st) { replan_benchmark(st, false, true); }
+void BM_MpcReplanOneThreadBeside(benchmark::State& st) { replan_benchmark(st, false, false); }
 void BM_MpcReplanConstrained(benchmark::State& st) { replan_benchmark(st, true); }
 /// The feedback alone (issue 19): kExternal, one benchmark iteration = one control call, the
 /// time reported its own. beside = false: the replans run in this thread between the calls
@@ -312,6 +333,8 @@ BENCHMARK(BM_MpcFeedbackBesideReplanner)->Arg(100)->Iterations(4000)->UseManualT
 // 400 replans = the first 4 s of the spiral
 BENCHMARK(BM_MpcReplanConstrained)->Arg(100)->Iterations(400)->UseManualTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_MpcReplan)->Arg(100)->Iterations(400)->UseManualTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_MpcReplanTwoThreads)->Arg(100)->Iterations(400)->UseManualTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_MpcReplanOneThreadBeside)->Arg(100)->Iterations(400)->UseManualTime()->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 

@@ -19,9 +19,11 @@
 #include "slungload/closed_loop/discrete_plant.hpp"
 #include "slungload/closed_loop/real_time.hpp"
 #include "slungload/control/mpc.hpp"
+#include "slungload/control/knot_worker.hpp"
 #include "slungload/control/mpc_thread.hpp"
 #include "slungload/control/plan_exchange.hpp"
 #include "slungload/reference/reference_paths.hpp"
+#include "slungload/solvers/ilqr.hpp"
 
 #include "support/mpc_fixture.hpp"
 
@@ -223,6 +225,72 @@ MpcOptions threaded_options() {
   o.latency = 0.0;  // the measured estimate
   o.cold_start_iterations = 0;
   return o;
+}
+
+TEST(KnotWorker, EveryIndexIsRunOnceAndTheWorkerTakesPart) {
+  // 2,000 runs of sizes 1..97 (chunks of 4, the last one short): each index of a run is
+  // written exactly once, whichever thread claimed it; over the runs the worker ran some.
+  KnotWorker worker;
+  const ParallelFor pf = worker.parallel_for();
+  std::vector<int> hits(97, 0);
+  struct Arg {
+    std::vector<int>* hits;
+  } arg{&hits};
+  long total = 0;
+  for (int r = 0; r < 2000; ++r) {
+    const int n = 1 + r % 97;
+    std::fill(hits.begin(), hits.end(), 0);
+    pf.run(pf.ctx, [](void* a, int b, int e) {
+      auto* h = static_cast<Arg*>(a)->hits;
+      for (int i = b; i < e; ++i) ++(*h)[static_cast<std::size_t>(i)];
+    }, &arg, n);
+    for (int i = 0; i < 97; ++i) ASSERT_EQ(hits[static_cast<std::size_t>(i)], i < n ? 1 : 0) << r;
+    total += n;
+  }
+  std::printf("knot worker: %ld of %ld chunks on the worker\n", worker.worker_chunks(),
+              (total + KnotWorker::kChunk - 1) / KnotWorker::kChunk);
+  EXPECT_GT(worker.worker_chunks(), 0);
+}
+
+TEST(KnotWorker, TheMpcFliesBitForBitWithTheLinearisationOnTwoThreads) {
+  // The same inline MPC (100 knots, a modelled 10 ms latency: no wall clock in the loop) flies
+  // 0.6 s of the figure-eight from an offset twice, once linearising on the caller alone and
+  // once on two threads (KnotWorker): every command, every plan's cost and the solver's
+  // linearisation count agree exactly, and the worker did part of the linearisations.
+  Fixture f;
+  const FigureEightReference fig8(FigureEightSpec{}, Vector3(0.0, 0.0, 1.0));  // the trim's payload
+  MpcOptions o;
+  o.latency = 0.01;
+  auto one = f.make_mpc(fig8, o);
+  auto two = f.make_mpc(fig8, o);
+  KnotWorker worker;
+  two->solver().set_parallel_for(worker.parallel_for());
+  DiscretePlant<SlungLoadDiscrete> p1(f.plant_model), p2(f.plant_model);
+  VectorX x0 = f.tr.x;
+  x0(x_pos(qi::kXP)) += 0.08;
+  x0(x_pos(qi::kZP)) -= 0.05;
+  ASSERT_TRUE(p1.reset(0.0, x0).ok());
+  ASSERT_TRUE(p2.reset(0.0, x0).ok());
+  VectorU u1, u2;
+  for (int k = 0; k < 600; ++k) {
+    const double t = k * 1e-3;
+    const ControlStatus s1 = one->control(t, p1.state(), f.tr.x, u1);
+    const ControlStatus s2 = two->control(t, p2.state(), f.tr.x, u2);
+    ASSERT_EQ(s1, s2) << t;
+    ASSERT_TRUE(u1 == u2) << "t " << t << ": " << (u1 - u2).cwiseAbs().maxCoeff();
+    ASSERT_TRUE(p1.advance(u1, 1e-3).ok());
+    ASSERT_TRUE(p2.advance(u2, 1e-3).ok());
+  }
+  two->solver().set_parallel_for(ParallelFor{});
+  EXPECT_TRUE(p1.state() == p2.state());
+  EXPECT_EQ(one->stats().replans, two->stats().replans);
+  EXPECT_EQ(one->stats().failed_replans, 0);
+  EXPECT_EQ(one->solver().stats().linearizations, two->solver().stats().linearizations);
+  EXPECT_TRUE(one->solver().cost() == two->solver().cost());
+  std::printf("two-thread linearisation: %lld replans, %ld chunks of %d knots on the worker\n",
+              static_cast<long long>(two->stats().replans), worker.worker_chunks(),
+              KnotWorker::kChunk);
+  EXPECT_GT(worker.worker_chunks(), 0);
 }
 
 TEST(MpcThreads, TheFeedbackFliesThePlansOfAReplannerBesideIt) {

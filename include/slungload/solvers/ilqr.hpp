@@ -87,6 +87,7 @@
 #include "slungload/solvers/constraints.hpp"
 #include "slungload/solvers/ilqr_types.hpp"
 #include "slungload/solvers/riccati.hpp"
+#include "slungload/solvers/parallel_for.hpp"
 #include "slungload/solvers/storage.hpp"
 
 namespace slungload {
@@ -348,6 +349,14 @@ class Ilqr {
     std::fill(u_.begin(), u_.end(), u);
     cached_from_ = horizon_;
   }
+
+  /// An executor for the linearisation of a backward pass's knots (solvers/parallel_for.hpp;
+  /// e.g. control/knot_worker.hpp): with the compact cache, the knots not yet cached are
+  /// linearised through it before the Riccati recursion, instead of one by one inside it.
+  /// The results are bit for bit those without it (each knot's cache is the same function of
+  /// its x, u). An empty ParallelFor (the default) turns it off.
+  void set_parallel_for(const ParallelFor& p) noexcept { parallel_ = p; }
+  const ParallelFor& parallel_for() const noexcept { return parallel_; }
 
   /// Progress callback (function pointer + user pointer: nothing to allocate).
   void set_progress_callback(IlqrProgressCallback cb, void* user_data = nullptr) {
@@ -794,6 +803,23 @@ class Ilqr {
     for (int k = 0; k < kN; ++k) out(k) = v(lq_index(k));
   }
 
+  /// Linearises knots [begin, end) into the compact cache (a ParallelFor task: each call
+  /// writes only its own knots' caches and uses a scratch state of its own).
+  static void linearize_range(void* self, int begin, int end) {
+    if constexpr (kHasCompactCache) {
+      auto* s = static_cast<Ilqr*>(self);
+      StateVec x_next;
+      for (int t = begin; t < end; ++t) {
+        const std::size_t i = static_cast<std::size_t>(t);
+        s->model_.linearize_to_cache(s->x_[i], s->u_[i], x_next, s->compact_cache_[i]);
+      }
+    } else {
+      (void)self;
+      (void)begin;
+      (void)end;
+    }
+  }
+
   /// qf_ at knot i from the model's structured products with P_, p_ (products' order).
   void structured_q_function(std::size_t i) {
     if constexpr (kHasLqProducts) {
@@ -905,6 +931,7 @@ class Ilqr {
   BackwardResult last_backward_{};
   IlqrProgressCallback callback_ = nullptr;
   void* callback_data_ = nullptr;
+  ParallelFor parallel_{};
 };
 
 // backward_pass() out of the class for the same reason as solve().
@@ -939,6 +966,12 @@ typename Ilqr<Model, Storage, Clock>::BackwardResult Ilqr<Model, Storage, Clock>
       p_.noalias() = Qf_ * e_;
   }
   p0_ = p_;
+  if (structured && cache_mode_ == CacheMode::kCompact && parallel_.enabled() &&
+      cached_from_ > 1) {  // the uncached knots 0 .. cached_from_-1 through the executor
+    parallel_.run(parallel_.ctx, &Ilqr::linearize_range, this, cached_from_);
+    stats_.linearizations += cached_from_;
+    cached_from_ = 0;
+  }
   for (int t = horizon_ - 1; t >= 0; --t) {
     const std::size_t i = idx(t);
     if (structured)
