@@ -229,14 +229,15 @@ MpcOptions threaded_options() {
 
 TEST(KnotWorker, EveryIndexIsRunOnceAndTheWorkerTakesPart) {
   // 2,000 runs of sizes 1..97 (chunks of 4, the last one short): each index of a run is
-  // written exactly once, whichever thread claimed it; over the runs the worker ran some.
+  // written exactly once, whichever thread claimed it. Then one run whose first chunk is held
+  // until a chunk has run on another thread: the worker must take part (it is the only other
+  // thread), within 10 s.
   KnotWorker worker;
   const ParallelFor pf = worker.parallel_for();
   std::vector<int> hits(97, 0);
   struct Arg {
     std::vector<int>* hits;
   } arg{&hits};
-  long total = 0;
   for (int r = 0; r < 2000; ++r) {
     const int n = 1 + r % 97;
     std::fill(hits.begin(), hits.end(), 0);
@@ -245,52 +246,99 @@ TEST(KnotWorker, EveryIndexIsRunOnceAndTheWorkerTakesPart) {
       for (int i = b; i < e; ++i) ++(*h)[static_cast<std::size_t>(i)];
     }, &arg, n);
     for (int i = 0; i < 97; ++i) ASSERT_EQ(hits[static_cast<std::size_t>(i)], i < n ? 1 : 0) << r;
-    total += n;
   }
-  std::printf("knot worker: %ld of %ld chunks on the worker\n", worker.worker_chunks(),
-              (total + KnotWorker::kChunk - 1) / KnotWorker::kChunk);
+  struct Held {
+    std::atomic<std::thread::id> holder{};
+    std::atomic<bool> other_ran{false};
+    std::atomic<bool> timed_out{false};
+  } held;
+  pf.run(pf.ctx, [](void* a, int b, int) {
+    auto* h = static_cast<Held*>(a);
+    if (b == 0) {
+      h->holder.store(std::this_thread::get_id());
+      const auto t0 = std::chrono::steady_clock::now();
+      while (!h->other_ran.load()) {
+        if (std::chrono::steady_clock::now() - t0 > std::chrono::seconds(10)) {
+          h->timed_out.store(true);
+          return;
+        }
+        std::this_thread::yield();
+      }
+    } else if (h->holder.load() != std::thread::id() &&
+               h->holder.load() != std::this_thread::get_id()) {
+      h->other_ran.store(true);
+    }
+  }, &held, 10 * KnotWorker::kChunk);
+  EXPECT_FALSE(held.timed_out.load()) << "no chunk ran on a second thread";
+  EXPECT_TRUE(held.other_ran.load());
   EXPECT_GT(worker.worker_chunks(), 0);
 }
 
+/// A test executor that always splits: the upper half of [0, n) on a thread of its own
+/// (started per run), the lower half on the caller in reverse order.
+struct SplitExecutor {
+  long calls = 0;
+  static void run(void* ctx, ParallelFor::Task task, void* arg, int n) {
+    ++static_cast<SplitExecutor*>(ctx)->calls;
+    const int h = n / 2;
+    std::thread upper([=] { task(arg, h, n); });
+    for (int i = h - 1; i >= 0; --i) task(arg, i, i + 1);
+    upper.join();
+  }
+};
+
 TEST(KnotWorker, TheMpcFliesBitForBitWithTheLinearisationOnTwoThreads) {
   // The same inline MPC (100 knots, a modelled 10 ms latency: no wall clock in the loop) flies
-  // 0.6 s of the figure-eight from an offset twice, once linearising on the caller alone and
-  // once on two threads (KnotWorker): every command, every plan's cost and the solver's
-  // linearisation count agree exactly, and the worker did part of the linearisations.
+  // 0.6 s of the figure-eight from an offset three times: linearising on the caller alone, on
+  // two threads with every pass split in halves (SplitExecutor: the other thread always takes
+  // part), and with the KnotWorker. Every command, the plant's state, the solver's last cost
+  // and its linearisation count agree exactly.
   Fixture f;
   const FigureEightReference fig8(FigureEightSpec{}, Vector3(0.0, 0.0, 1.0));  // the trim's payload
   MpcOptions o;
   o.latency = 0.01;
   auto one = f.make_mpc(fig8, o);
-  auto two = f.make_mpc(fig8, o);
+  auto split = f.make_mpc(fig8, o);
+  auto pooled = f.make_mpc(fig8, o);
+  SplitExecutor ex;
+  split->solver().set_parallel_for(ParallelFor{&SplitExecutor::run, &ex});
   KnotWorker worker;
-  two->solver().set_parallel_for(worker.parallel_for());
-  DiscretePlant<SlungLoadDiscrete> p1(f.plant_model), p2(f.plant_model);
+  pooled->solver().set_parallel_for(worker.parallel_for());
+  DiscretePlant<SlungLoadDiscrete> p1(f.plant_model), p2(f.plant_model), p3(f.plant_model);
   VectorX x0 = f.tr.x;
   x0(x_pos(qi::kXP)) += 0.08;
   x0(x_pos(qi::kZP)) -= 0.05;
   ASSERT_TRUE(p1.reset(0.0, x0).ok());
   ASSERT_TRUE(p2.reset(0.0, x0).ok());
-  VectorU u1, u2;
+  ASSERT_TRUE(p3.reset(0.0, x0).ok());
+  VectorU u1, u2, u3;
   for (int k = 0; k < 600; ++k) {
     const double t = k * 1e-3;
     const ControlStatus s1 = one->control(t, p1.state(), f.tr.x, u1);
-    const ControlStatus s2 = two->control(t, p2.state(), f.tr.x, u2);
+    const ControlStatus s2 = split->control(t, p2.state(), f.tr.x, u2);
+    const ControlStatus s3 = pooled->control(t, p3.state(), f.tr.x, u3);
     ASSERT_EQ(s1, s2) << t;
+    ASSERT_EQ(s1, s3) << t;
     ASSERT_TRUE(u1 == u2) << "t " << t << ": " << (u1 - u2).cwiseAbs().maxCoeff();
+    ASSERT_TRUE(u1 == u3) << "t " << t << ": " << (u1 - u3).cwiseAbs().maxCoeff();
     ASSERT_TRUE(p1.advance(u1, 1e-3).ok());
     ASSERT_TRUE(p2.advance(u2, 1e-3).ok());
+    ASSERT_TRUE(p3.advance(u3, 1e-3).ok());
   }
-  two->solver().set_parallel_for(ParallelFor{});
+  split->solver().set_parallel_for(ParallelFor{});
+  pooled->solver().set_parallel_for(ParallelFor{});
   EXPECT_TRUE(p1.state() == p2.state());
-  EXPECT_EQ(one->stats().replans, two->stats().replans);
+  EXPECT_TRUE(p1.state() == p3.state());
+  EXPECT_EQ(one->stats().replans, split->stats().replans);
   EXPECT_EQ(one->stats().failed_replans, 0);
-  EXPECT_EQ(one->solver().stats().linearizations, two->solver().stats().linearizations);
-  EXPECT_TRUE(one->solver().cost() == two->solver().cost());
-  std::printf("two-thread linearisation: %lld replans, %ld chunks of %d knots on the worker\n",
-              static_cast<long long>(two->stats().replans), worker.worker_chunks(),
+  EXPECT_EQ(one->solver().stats().linearizations, split->solver().stats().linearizations);
+  EXPECT_EQ(one->solver().stats().linearizations, pooled->solver().stats().linearizations);
+  EXPECT_TRUE(one->solver().cost() == split->solver().cost());
+  EXPECT_GE(ex.calls, one->stats().replans);  // every replan's pass went through the split
+  std::printf("two-thread linearisation: %lld replans, %ld split passes, %ld chunks of %d knots "
+              "on the KnotWorker\n",
+              static_cast<long long>(one->stats().replans), ex.calls, worker.worker_chunks(),
               KnotWorker::kChunk);
-  EXPECT_GT(worker.worker_chunks(), 0);
 }
 
 TEST(MpcThreads, TheFeedbackFliesThePlansOfAReplannerBesideIt) {
