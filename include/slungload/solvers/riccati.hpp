@@ -136,10 +136,9 @@ inline void riccati_value(const QFunction<N, M, S>& qf, const Eigen::Matrix<S, M
                           Eigen::Matrix<S, N, 1>& p) {
   // K^T Quu K + K^T Qux + Qux^T K = K^T G + G^T K with G = 1/2 Quu K + Qux: one m x n by
   // n x m product instead of two, and P(i, j) = sym(Qxx)(i, j) + (KtG(i, j) + KtG(j, i)) is
-  // the same sum for (j, i), so P == P^T exactly. Small fixed sizes: coefficient-based
-  // (lazy) products, which the profile shows beat Eigen's blocked GEMM here.
-  // (column_product: the output column in registers; K^T copied once so that its columns
-  // are contiguous)
+  // the same sum for (j, i), so P == P^T exactly. The two products by column_product
+  // (linalg/column_product.hpp: the output column in registers, faster here than Eigen's
+  // lazy product or its blocked GEMM), with K^T copied once so that its columns are contiguous.
   Eigen::Matrix<S, M, N> G = qf.Qux;
   const Eigen::Matrix<S, M, M> half_Quu = S(0.5) * qf.Quu;  // exact: a power of two
   linalg::column_product_add(half_Quu, K, G);
