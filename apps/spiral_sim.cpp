@@ -357,9 +357,13 @@ nlohmann::json run_mpc(const Setup& s, io::OutputStage& out) {
                                                            : DiscreteMethod::kSemiImplicitEuler;
   const auto owner = campaign::make_mpc(s.cfg, s.trim, *s.reference);
   SlungLoadMpc* const mpc = &owner->mpc();
-  std::fprintf(stderr, "mpc: %d knots of %g s (%g s ahead, %s), replanning every %g s with %d "
-               "iteration(s), %s reference, workspace %.1f kB\n", ms.horizon, ms.knot_dt,
-               ms.horizon * ms.knot_dt, to_string(method), ms.replan_period, ms.iterations,
+  char grid[96] = "";
+  if (ms.fine_knots > 0 && ms.fine_knots < ms.horizon)
+    std::snprintf(grid, sizeof grid, " (the first %d; the rest of %g s)", ms.fine_knots,
+                  ms.coarse_knot_dt);
+  std::fprintf(stderr, "mpc: %d knots of %g s%s (%g s ahead, %s), replanning every %g s with %d "
+               "iteration(s), %s reference, workspace %.1f kB\n", ms.horizon, ms.knot_dt, grid,
+               ms.look_ahead(), to_string(method), ms.replan_period, ms.iterations,
                ms.reference_shape.c_str(), static_cast<double>(mpc->workspace_bytes()) / 1024.0);
   const bool threaded = ms.latency_mode == "measured";
   Flight f;
@@ -422,6 +426,9 @@ nlohmann::json run_mpc(const Setup& s, io::OutputStage& out) {
   j["deadline_misses"] = st.deadline_misses;
   j["horizon_knots"] = ms.horizon;
   j["knot_dt_s"] = ms.knot_dt;
+  j["fine_knots"] = ms.fine_knots;
+  j["coarse_knot_dt_s"] = ms.coarse_knot_dt;
+  j["look_ahead_s"] = ms.look_ahead();
   j["replan_period_s"] = ms.replan_period;
   j["discretisation"] = to_string(method);
   j["reference_shape"] = ms.reference_shape;

@@ -22,3 +22,7 @@ slungload_add_gtest(test_ilqr_spiral SOURCES ${CMAKE_CURRENT_LIST_DIR}/test_ilqr
 # stage constraints (augmented Lagrangian): a closed-form KKT optimum, a constraint that never
 # binds, the slung load's tension floor and an infeasible start
 slungload_add_gtest(test_ilqr_constraints SOURCES ${CMAKE_CURRENT_LIST_DIR}/test_ilqr_constraints.cpp)
+# the graded knot grid (knot_grid.hpp): the period forms of the model, the graded iLQR's cost
+# and optimum against a rollout and finite differences written out in the test, the plan law's
+# lookup, the graded MPC against the uniform one of the same look-ahead
+slungload_add_gtest(test_knot_grid SOURCES ${CMAKE_CURRENT_LIST_DIR}/test_knot_grid.cpp)

@@ -229,7 +229,7 @@ ExperimentConfig from_table(const toml::table& root, const std::filesystem::path
                 "reference_shape", "payload_position_weight", "estimate_disturbance",
                 "disturbance_time_constant", "disturbance_max_force", "disturbance_delay_steps",
                 "disturbance_rotor_time_constant", "latency", "interpolate_controls",
-                "replan_blend", "retry_warm_start"});
+                "replan_blend", "retry_warm_start", "fine_knots", "coarse_knot_dt"});
     read(*t, p, "horizon", c.mpc.horizon);
     read(*t, p, "knot_dt", c.mpc.knot_dt);
     read(*t, p, "replan_period", c.mpc.replan_period);
@@ -245,6 +245,8 @@ ExperimentConfig from_table(const toml::table& root, const std::filesystem::path
     read(*t, p, "interpolate_controls", c.mpc.interpolate_controls);
     read(*t, p, "replan_blend", c.mpc.replan_blend);
     read(*t, p, "retry_warm_start", c.mpc.retry_warm_start);
+    read(*t, p, "fine_knots", c.mpc.fine_knots);
+    read(*t, p, "coarse_knot_dt", c.mpc.coarse_knot_dt);
     if (const toml::node* n = t->get("latency")) {
       if (n->is_string())
         set_latency(c.mpc, *n->value<std::string>(), p + "latency");
@@ -653,6 +655,12 @@ void validate(const ExperimentConfig& c) {
   require(c.mpc.horizon >= 1 && c.mpc.horizon <= 100000, "mpc.horizon", "must be in [1, 100000]");
   require(std::isfinite(c.mpc.knot_dt) && c.mpc.knot_dt > 0.0 && c.mpc.knot_dt <= 1.0,
           "mpc.knot_dt", "must be in (0, 1] s");
+  require(c.mpc.fine_knots >= 0 && c.mpc.fine_knots <= c.mpc.horizon, "mpc.fine_knots",
+          "must be in [0, mpc.horizon] (0: a uniform grid)");
+  require(c.mpc.fine_knots == 0 || c.mpc.fine_knots == c.mpc.horizon ||
+              (std::isfinite(c.mpc.coarse_knot_dt) && c.mpc.coarse_knot_dt >= c.mpc.knot_dt &&
+               c.mpc.coarse_knot_dt <= 1.0),
+          "mpc.coarse_knot_dt", "must be in [mpc.knot_dt, 1] s when mpc.fine_knots is set");
   require(c.mpc.iterations >= 1 && c.mpc.iterations <= 100, "mpc.iterations",
           "must be in [1, 100]");
   require_one_of(c.mpc.discretisation, kDiscretisations, "mpc.discretisation");
@@ -751,7 +759,9 @@ nlohmann::json to_json(const ExperimentConfig& c) {
                                                         : nlohmann::json(c.mpc.latency_mode)},
               {"interpolate_controls", c.mpc.interpolate_controls},
               {"replan_blend", c.mpc.replan_blend},
-              {"retry_warm_start", c.mpc.retry_warm_start}};
+              {"retry_warm_start", c.mpc.retry_warm_start},
+              {"fine_knots", c.mpc.fine_knots},
+              {"coarse_knot_dt", c.mpc.coarse_knot_dt}};
   j["constraints"] = {{"enabled", c.constraints.enabled},
                       {"min_tension", c.constraints.min_tension},
                       {"max_tilt_deg", c.constraints.max_tilt_deg},

@@ -80,6 +80,16 @@ struct MpcSettings {
   double replan_blend = 0.0;
   /// retry a replan that went non-finite from the warm start (MpcOptions::retry_warm_start)
   bool retry_warm_start = true;
+  /// a graded knot grid (knot_grid.hpp): the first fine_knots knots of knot_dt, the rest of
+  /// coarse_knot_dt [s] (>= knot_dt); fine_knots = 0: every knot of knot_dt (the default)
+  int fine_knots = 0;
+  double coarse_knot_dt = 0.0;
+  /// [s] the look-ahead: horizon knot_dt, or on a graded grid fine_knots knot_dt +
+  /// (horizon - fine_knots) coarse_knot_dt
+  double look_ahead() const {
+    if (fine_knots <= 0 || fine_knots >= horizon) return horizon * knot_dt;
+    return fine_knots * knot_dt + (horizon - fine_knots) * coarse_knot_dt;
+  }
 };
 
 /// Sets m.latency_mode and m.latency from "zero", "measured" or a number of seconds in

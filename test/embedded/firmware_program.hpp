@@ -37,6 +37,14 @@
 #ifndef SLUNGLOAD_FW_KNOT_MS
 #define SLUNGLOAD_FW_KNOT_MS 40
 #endif
+// a graded knot grid (knot_grid.hpp): the first SLUNGLOAD_FW_FINE_KNOTS knots of
+// SLUNGLOAD_FW_KNOT_MS, the rest of SLUNGLOAD_FW_COARSE_MS (0: uniform)
+#ifndef SLUNGLOAD_FW_FINE_KNOTS
+#define SLUNGLOAD_FW_FINE_KNOTS 0
+#endif
+#ifndef SLUNGLOAD_FW_COARSE_MS
+#define SLUNGLOAD_FW_COARSE_MS SLUNGLOAD_FW_KNOT_MS
+#endif
 
 namespace slungload::firmware {
 
@@ -48,6 +56,8 @@ static_assert(std::numeric_limits<decltype(MpcStats::calls)>::digits >= 63 &&
 
 constexpr int kHorizon = SLUNGLOAD_FW_HORIZON;
 constexpr double kKnotDt = SLUNGLOAD_FW_KNOT_MS * 1e-3;
+constexpr int kFineKnots = SLUNGLOAD_FW_FINE_KNOTS;
+constexpr double kCoarseKnotDt = SLUNGLOAD_FW_COARSE_MS * 1e-3;
 constexpr double kControlDt = 1e-3;
 constexpr double kReplanPeriod = 0.01;
 /// The compute latency every firmware flight models: a plan from the measurement at t_k is
@@ -271,6 +281,8 @@ class Program {
   static MpcOptions options(bool cooperative) {
     MpcOptions o;
     o.horizon = kHorizon;
+    o.fine_knots = kFineKnots;
+    o.coarse_knot_dt = kCoarseKnotDt;
     o.replan_period = kReplanPeriod;
     o.control_dt = kControlDt;
     o.iterations = 1;

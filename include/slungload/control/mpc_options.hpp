@@ -27,7 +27,11 @@ inline const char* to_string(MpcExecution e) {
 }
 
 struct MpcOptions {
-  int horizon = 100;            ///< H knots (of the model's period)
+  int horizon = 100;            ///< H knots (of the model's period, or of the grid below)
+  /// A graded knot grid (knot_grid.hpp): the first `fine_knots` knots of the model's period,
+  /// the rest of `coarse_knot_dt` [s] (>= the model's). 0: every knot of the model's period.
+  int fine_knots = 0;
+  double coarse_knot_dt = 0.0;
   double replan_period = 0.01;  ///< [s], > 0
   double control_dt = 1e-3;     ///< the caller's control period [s] (replans on its grid)
   int iterations = 1;           ///< iLQR iterations per replan (1: real-time iteration)

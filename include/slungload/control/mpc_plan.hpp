@@ -7,6 +7,8 @@
 // Plan: H knots of period h starting at t_p: (x*_i, u*_i, K_i), i = 0 .. H-1, and x*_H.
 // The law at time t and state x:
 //   i = floor((t - t_p) / h),  x*(t) = x*_i + (t - t_p - i h)/h (x*_{i+1} - x*_i)
+// (on a graded grid, knot_grid.hpp, i = floor(s(t - t_p)) and the fraction
+// (t - t_p - t_i) / h_i of knot i's own period)
 //   u = clamp(u*(t) + K_i (x - x*(t)))            (the sign convention of controller.hpp)
 // with u*(t) = u*_i held over the knot, or interpolated as x* is (interpolate_controls: no
 // step of the command at a knot; the last knot's held). A non-finite command falls back to
@@ -16,6 +18,7 @@
 
 #include "slungload/control/controller.hpp"
 #include "slungload/control/plan_exchange.hpp"
+#include "slungload/solvers/knot_grid.hpp"
 #include "slungload/solvers/storage.hpp"
 
 namespace slungload {
@@ -57,7 +60,8 @@ struct MpcPlanLaw {
   using InputVec = typename Plan::InputVec;
   using Scalar = typename Plan::Scalar;
 
-  double h = 0.01;   ///< [s] knot period
+  double h = 0.01;   ///< [s] knot period (the fine period of a graded grid)
+  KnotGrid grid = KnotGrid::uniform(0.01);  ///< the knots' periods (graded: knot_grid.hpp)
   int horizon = 1;   ///< H
   bool interpolate_controls = false;
   InputVec lo = InputVec::Zero(), hi = InputVec::Zero();
@@ -65,7 +69,8 @@ struct MpcPlanLaw {
   /// floor((t - t_p) / h) in [0, H]: H when t is past the plan (a tolerance of 1e-6 knot so
   /// that a time on a knot is on it whatever the rounding).
   int knot_of(const Plan& p, double t) const noexcept {
-    const double s = (t - p.t_start) / h + 1e-6;
+    const double s =
+        (grid.graded() ? grid.position(t - p.t_start) : (t - p.t_start) / h) + 1e-6;
     if (!(s >= 0.0)) return 0;
     if (s >= static_cast<double>(horizon)) return horizon;
     return static_cast<int>(s);
@@ -115,7 +120,8 @@ struct MpcPlanLaw {
 
  private:
   Scalar fraction(const Plan& p, double t, int i) const noexcept {
-    double f = (t - p.t_start) / h - static_cast<double>(i);
+    double f = grid.graded() ? (t - p.t_start - grid.time(i)) / grid.period(i)
+                             : (t - p.t_start) / h - static_cast<double>(i);
     f = f < 0.0 ? 0.0 : (f > 1.0 ? 1.0 : f);
     return static_cast<Scalar>(f);
   }

@@ -123,6 +123,13 @@ class MpcReplanner {
       valid_ = valid_ && options.reference_shape == ReferenceShape::kTrim;
     }
     law_.h = model.dt();
+    law_.grid = KnotGrid::uniform(model.dt());
+    if (options.fine_knots != 0) {  // a graded grid: the solver refuses what it cannot fly
+      const KnotGrid g{model.dt(), options.fine_knots, options.coarse_knot_dt};
+      valid_ = valid_ && options.fine_knots > 0 && kCanPredict && g.graded() &&
+               solver_.set_knot_grid(g);
+      if (valid_) law_.grid = g;
+    }
     law_.horizon = solver_.horizon();
     law_.interpolate_controls = options.interpolate_controls;
     law_.lo = solver_.input_lower_bound();
@@ -302,7 +309,7 @@ class MpcReplanner {
       }
     }
     const bool have = ex.plans.has_published();
-    double shift = 0.0;  // knots from the last plan's start to this one's
+    KnotShift shift{law_.grid, H};  // from the last plan's start to this one's
     const double L = plan_latency();
     const double t_p = r.t + L;
     // 0. the state the plan starts from: the measurement predicted over L
@@ -311,20 +318,21 @@ class MpcReplanner {
     //    when it was accepted; the published plan is the one in force either way)
     if (have) {
       const Plan& last = ex.plans.published();
-      const double elapsed = (t_p - last.t_start) / law_.h;  // in knots; need not be whole
-      // in [0, H]: past the plan's end every knot takes its last control (and the casts
-      // below stay in range whatever t is)
-      shift = elapsed > 0.0 ? std::min(elapsed, static_cast<double>(H)) : 0.0;
+      shift.set(t_p - last.t_start);
       shifted_controls(last, shift);
       if (options_.feedback_warm_start) feedback_warm_start(last, xp_, shift);
-      solver_.shift_constraint_state(shift);  // the multipliers move with the plan
+      // the multipliers move with the plan
+      if (shift.graded)
+        solver_.shift_constraint_state_to(shift);
+      else
+        solver_.shift_constraint_state(shift.knots);
     } else {
       solver_.set_controls(u_trim_);
     }
     // 2. references over the horizon
     const bool ref_ok = set_tracking_reference(solver_, *reference_, x_trim_ref_, u_trim_ref_,
-                                               t_p - t_start_, law_.h, options_.reference_shape,
-                                               gravity_);
+                                               t_p - t_start_, law_.grid,
+                                               options_.reference_shape, gravity_);
     // 3. iterations
     const bool cold = !have && options_.cold_start_iterations > 0;
     if (cold) solver_.set_budget(options_.cold_start_iterations, options_.cold_start_updates);
@@ -422,7 +430,9 @@ class MpcReplanner {
     // spiral nothing measurable (README: 20 ms fixed, 0.00928 m against 0.00927 at zero)
     const double floor = std::ceil(2.0 * options_.replan_period / dt - 1e-9) * dt;
     if (L < floor) L = floor;
-    const double cap = 0.25 * law_.h * static_cast<double>(solver_.horizon());
+    const double cap = law_.grid.graded()
+                           ? 0.25 * law_.grid.time(solver_.horizon())
+                           : 0.25 * law_.h * static_cast<double>(solver_.horizon());
     if (L > cap) L = cap;
     if (L < dt) L = dt;
     return L;
@@ -467,12 +477,38 @@ class MpcReplanner {
     }
   }
 
-  /// 1a. The last plan's controls shifted by `shift` knots (need not be whole: interpolated
-  /// between its knots; past its end its last control) as the solver's controls.
-  void shifted_controls(const Plan& last, double shift) noexcept {
+  /// Where the new plan's knot i falls in the last plan, as a knot position (need not be
+  /// whole; in [0, H]): uniform, s_i = shift + i with shift = elapsed / h knots (clamped to
+  /// [0, H]: past the plan's end every knot takes its last knot's values, and the casts stay
+  /// in range whatever t is); graded, s_i = s(elapsed + t_i) (knot_grid.hpp), at most H.
+  struct KnotShift {
+    const KnotGrid& grid;
+    int H;
+    bool graded = false;
+    double knots = 0.0;    ///< uniform: the shift in knots
+    double elapsed = 0.0;  ///< graded: [s] from the last plan's start to this one's
+    KnotShift(const KnotGrid& g, int horizon) : grid(g), H(horizon), graded(g.graded()) {}
+    void set(double elapsed_s) {
+      if (graded) {
+        const double t_end = grid.time(H);
+        elapsed = elapsed_s > 0.0 ? std::min(elapsed_s, t_end) : 0.0;
+      } else {
+        const double e = elapsed_s / grid.fine_dt;
+        knots = e > 0.0 ? std::min(e, static_cast<double>(H)) : 0.0;
+      }
+    }
+    double operator()(int i) const {
+      if (!graded) return knots + static_cast<double>(i);
+      return std::min(grid.position(elapsed + grid.time(i)), static_cast<double>(H));
+    }
+  };
+
+  /// 1a. The last plan's controls shifted (KnotShift: interpolated between its knots; past its
+  /// end its last control) as the solver's controls.
+  void shifted_controls(const Plan& last, const KnotShift& shift) noexcept {
     const int H = solver_.horizon();
     for (int i = 0; i < H; ++i) {
-      const double s = shift + static_cast<double>(i);
+      const double s = shift(i);
       const long j = static_cast<long>(s + 1e-9);  // a whole shift stays on its knot
       if (j >= H - 1) {
         solver_.set_control(i, last.u[static_cast<std::size_t>(H - 1)]);
@@ -495,11 +531,11 @@ class MpcReplanner {
   /// the system is unstable (a quadrotor's attitude is) and so fails the replan exactly when
   /// noise, wind, delay or a model error push the state off the plan. A rollout that turns
   /// non-finite leaves the remaining controls open loop (the solve then reports it).
-  void feedback_warm_start(const Plan& last, const StateVec& x, double shift) noexcept {
+  void feedback_warm_start(const Plan& last, const StateVec& x, const KnotShift& shift) noexcept {
     const int H = solver_.horizon();
     wx_ = x;
     for (int i = 0; i < H; ++i) {
-      const double s = shift + static_cast<double>(i);
+      const double s = shift(i);
       const long j = static_cast<long>(s + 1e-9);
       const std::size_t k = static_cast<std::size_t>(j >= H - 1 ? H - 1 : j);
       if (j >= H) {
@@ -514,10 +550,21 @@ class MpcReplanner {
       if (!warm_u_.allFinite()) return;
       clamp_to_bounds(warm_u_, law_.lo, law_.hi);
       solver_.set_control(i, warm_u_);
-      solver_.model().step(wx_, warm_u_, wxn_);
+      step_knot(i, wx_, warm_u_, wxn_);
       if (!wxn_.allFinite()) return;
       wx_ = wxn_;
     }
+  }
+  /// The model's step over knot i's period (the grid's when graded).
+  void step_knot(int i, const StateVec& x, const InputVec& u, StateVec& x_next) const noexcept {
+    if constexpr (kCanPredict) {
+      if (law_.grid.graded()) {
+        solver_.model().step_for(x, u, law_.grid.period(i), x_next);
+        return;
+      }
+    }
+    (void)i;
+    solver_.model().step(x, u, x_next);
   }
 
   MpcOptions options_;

@@ -252,14 +252,24 @@ class BasicSlungLoadDiscrete {
   /// x_next and the exact Jacobians of step(): A = dx_next/dx, B = dx_next/du.
   void linearize(const StateVec& x, const InputVec& u, StateVec& x_next, StateMat& A,
                  InputMat& B) const {
+    linearize_for(x, u, dt_, x_next, A, B);
+  }
+  /// The same for a step of length dt (> 0): a knot of a graded grid (knot_grid.hpp).
+  void linearize_for(const StateVec& x, const InputVec& u, double dt, StateVec& x_next,
+                     StateMat& A, InputMat& B) const {
     if (method_ == DiscreteMethod::kRk4) {
-      linearize_rk4(x, u, x_next, A, B);
+      linearize_rk4(x, u, dt, x_next, A, B);
       return;
     }
     LinearizationCache c;
-    linearize_to_cache(x, u, x_next, c);
-    linearization_from_cache(c, A, B);
+    linearize_to_cache_for(x, u, dt, x_next, c);
+    linearization_from_cache_for(c, dt, A, B);
   }
+  /// Every member that depends on the period has a *_for form taking it (step_for,
+  /// linearize_for, linearize_to_cache_for, linearization_from_cache_for, lq_products_for,
+  /// lq_gradient_for); the plain form is the *_for form at dt(). The iLQR uses them on a
+  /// graded knot grid (knot_grid.hpp, Ilqr::set_knot_grid).
+  static constexpr bool kSupportsKnotPeriods = true;
 
   // ---- optional part of the contract: a compact linearisation cache ----------------------
   // A solver that keeps the linearisation of a whole trajectory (ilqr.hpp) stores, per knot,
@@ -277,14 +287,23 @@ class BasicSlungLoadDiscrete {
 
   /// x_next of the semi-implicit Euler step and its acceleration Jacobian into c.
   void linearize_to_cache(const StateVec& x, const InputVec& u, StateVec& x_next,
-                          LinearizationCache& c) const;  // below the class
+                          LinearizationCache& c) const {
+    linearize_to_cache_for(x, u, dt_, x_next, c);
+  }
+  /// The same for a step of length dt (the Jacobian J does not depend on it; x_next does).
+  void linearize_to_cache_for(const StateVec& x, const InputVec& u, double dt,
+                              StateVec& x_next, LinearizationCache& c) const;  // below
 
 
   /// A, B of the semi-implicit Euler step from the acceleration Jacobian (see the top):
   ///   dqd+/dq = h Aq, dqd+/dqd = I + h Av, dq+/dq = I + h^2 Aq, dq+/dqd = h (I + h Av),
   ///   dqd+/du = h Bu, dq+/du = h^2 Bu.
   void linearization_from_cache(const LinearizationCache& c, StateMat& A, InputMat& B) const {
-    const S h = static_cast<S>(dt_);
+    linearization_from_cache_for(c, dt_, A, B);
+  }
+  void linearization_from_cache_for(const LinearizationCache& c, double dt, StateMat& A,
+                                    InputMat& B) const {
+    const S h = static_cast<S>(dt);
     constexpr int kR = kNq - 3;  // columns 3..12 of Aq and Av
     for (int i = 0; i < kNq; ++i) {
       for (int j = 0; j < kNq; ++j) {
@@ -331,8 +350,16 @@ class BasicSlungLoadDiscrete {
 
   void lq_products(const LinearizationCache& c, const StateMat& P, const StateVec& p,
                    LqHessian& H, LqGradient& g) const {
+    lq_products_for(c, dt_, P, p, H, g);
+  }
+  void lq_gradient(const LinearizationCache& c, const StateVec& p, LqGradient& g) const {
+    lq_gradient_for(c, dt_, p, g);
+  }
+  /// The products of a knot of period dt (the cache's J is the same at any period).
+  void lq_products_for(const LinearizationCache& c, double dt, const StateMat& P,
+                       const StateVec& p, LqHessian& H, LqGradient& g) const {
     constexpr int n = kNq, na = kNumAccelInputs, nr = kNq - 3;
-    const S h = static_cast<S>(dt_);
+    const S h = static_cast<S>(dt);
     const auto P11 = P.template topLeftCorner<n, n>();
     const auto P12 = P.template topRightCorner<n, n>();
     const auto P22 = P.template bottomRightCorner<n, n>();
@@ -372,12 +399,13 @@ class BasicSlungLoadDiscrete {
     add_mirrored<nr, nr>(H, Yvt, C, nr, nr, n + 3, n + 3);
     add_mirrored<kNu, nr>(H, Yvt, C, 2 * nr, nr, 2 * n, n + 3);
     add_mirrored<kNu, kNu>(H, Yvt, C, 2 * nr, 2 * nr, 2 * n, 2 * n);
-    lq_gradient(c, p, g);
+    lq_gradient_for(c, dt, p, g);
   }
 
-  void lq_gradient(const LinearizationCache& c, const StateVec& p, LqGradient& g) const {
+  void lq_gradient_for(const LinearizationCache& c, double dt, const StateVec& p,
+                       LqGradient& g) const {
     constexpr int n = kNq, nr = kNq - 3;
-    const S h = static_cast<S>(dt_);
+    const S h = static_cast<S>(dt);
     g.template head<n>() = p.template head<n>();
     g.template segment<n>(n) = h * p.template head<n>() + p.template tail<n>();
     const Eigen::Matrix<S, kNumAccelInputs, 1> w =
@@ -406,8 +434,8 @@ class BasicSlungLoadDiscrete {
 
   /// RK4 step and its Jacobian by the chain rule through the stages (see the top). The
   /// stages are those of rk4_step(), operation for operation, so x_next equals step()'s.
-  void linearize_rk4(const StateVec& x, const InputVec& u, StateVec& x_next, StateMat& A,
-                     InputMat& B) const;  // below the class
+  void linearize_rk4(const StateVec& x, const InputVec& u, double dt, StateVec& x_next,
+                     StateMat& A, InputMat& B) const;  // below the class
 
 
   /// One RK4 stage: k = F(xs, u) exactly as rk4_step computes it (with the external forces
@@ -455,10 +483,10 @@ void BasicSlungLoadDiscrete<S>::step_for(const StateVec& x, const InputVec& u, d
 }
 
 template <typename S>
-void BasicSlungLoadDiscrete<S>::linearize_to_cache(const StateVec& x, const InputVec& u,
-                                                   StateVec& x_next,
-                                                   LinearizationCache& c) const {
-  const S h = static_cast<S>(dt_);
+void BasicSlungLoadDiscrete<S>::linearize_to_cache_for(const StateVec& x, const InputVec& u,
+                                                       double dt, StateVec& x_next,
+                                                       LinearizationCache& c) const {
+  const S h = static_cast<S>(dt);
   VecQ<S> q, qd, qdd;
   split_state<StateVec, S>(x, q, qd);
   if (has_ext_)
@@ -474,11 +502,11 @@ void BasicSlungLoadDiscrete<S>::linearize_to_cache(const StateVec& x, const Inpu
 
 template <typename S>
 void BasicSlungLoadDiscrete<S>::linearize_rk4(const StateVec& x, const InputVec& u,
-                                              StateVec& x_next, StateMat& A,
+                                              double period, StateVec& x_next, StateMat& A,
                                               InputMat& B) const {
   constexpr int n = kNx, m = kNu;
   using Sens = Eigen::Matrix<S, n, n + m>;  // dk_i/d(x, u)
-  const S dt = static_cast<S>(dt_);
+  const S dt = static_cast<S>(period);
   const S h2 = dt * S(0.5);
   StateVec k1, k2, k3, k4, xs;
   StateMat Ai;

@@ -86,6 +86,7 @@
 #include "slungload/solvers/box_qp.hpp"
 #include "slungload/solvers/constraints.hpp"
 #include "slungload/solvers/ilqr_types.hpp"
+#include "slungload/solvers/knot_grid.hpp"
 #include "slungload/solvers/riccati.hpp"
 #include "slungload/solvers/parallel_for.hpp"
 #include "slungload/solvers/storage.hpp"
@@ -105,6 +106,12 @@ struct HasLqProducts : std::false_type {};
 template <class M>
 struct HasLqProducts<M, std::void_t<typename M::LqHessian, typename M::LqGradient>>
     : std::true_type {};
+/// Whether the model evaluates the contract at a period of the caller's (discrete.hpp
+/// kSupportsKnotPeriods: step_for and the *_for linearisations), for a graded knot grid.
+template <class M, class = void>
+struct SupportsKnotPeriods : std::false_type {};
+template <class M>
+struct SupportsKnotPeriods<M, std::enable_if_t<M::kSupportsKnotPeriods>> : std::true_type {};
 template <class M, bool = HasLinearizationCache<M>::value>
 struct LinearizationCacheOf {
   using type = NoLinearizationCache;
@@ -182,6 +189,7 @@ class Ilqr {
     r_diag_.setOnes();
     lux_zero_.setZero();
     set_product_order_weights();
+    if constexpr (detail::SupportsKnotPeriods<Model>::value) grid_ = KnotGrid::uniform(model_.dt());
     u_min_.setConstant(-std::numeric_limits<Scalar>::infinity());
     u_max_.setConstant(std::numeric_limits<Scalar>::infinity());
     x0_.setZero();
@@ -271,6 +279,32 @@ class Ilqr {
     options_.constraints.max_outer_updates = max_outer_updates;
     return true;
   }
+
+  /// The knots' periods (knot_grid.hpp): a graded grid evaluates knot t's step and
+  /// linearisation at grid.period(t) (the model's *_for forms) and scales its stage cost by
+  /// grid.stage_weight(t); the terminal cost is not scaled. A uniform grid (the default)
+  /// is the model's own period at every knot, bit for bit as without a grid. Returns false
+  /// (keeping the grid) when the grid is invalid, its fine period is not the model's
+  /// (relative 1e-9), or it is graded and the model has no *_for forms. Not during a solve;
+  /// the next solve relinearises every knot.
+  bool set_knot_grid(const KnotGrid& grid) {
+    if (!grid.valid()) return false;
+    if (grid.graded()) {
+      if constexpr (detail::SupportsKnotPeriods<Model>::value) {
+        const double h = model_.dt();
+        if (!(std::abs(grid.fine_dt - h) <= 1e-9 * h)) return false;
+      } else {
+        return false;
+      }
+    }
+    grid_ = grid;
+    graded_ = grid.graded();
+    cached_from_ = horizon_;
+    return true;
+  }
+  const KnotGrid& knot_grid() const noexcept { return grid_; }
+  /// Whether the knots' periods differ (a graded grid is set).
+  bool graded() const noexcept { return graded_; }
 
   /// Weights Q, Qf (n x n) and R (m x m). Returns false unless all are finite and symmetric and
   /// R is positive definite (Q, Qf >= 0 is the caller's responsibility). Diagonal weights (as
@@ -401,9 +435,14 @@ class Ilqr {
   /// lambda_i <- lambda(shift + i), linear between knots, the last knot's past the end).
   void shift_constraint_state(double shift) {
     if (!(shift > 0.0) || horizon_ < 1) return;
+    shift_constraint_state_to([shift](int i) { return shift + static_cast<double>(i); });
+  }
+  /// Knot i takes the multipliers at position s_of(i) of the current ones (increasing in i).
+  template <class PositionOf>
+  void shift_constraint_state_to(const PositionOf& s_of) {
     const int N = horizon_;
     for (int i = 0; i < N; ++i) {
-      const double s = shift + static_cast<double>(i);
+      const double s = s_of(i);
       const long j = static_cast<long>(s + 1e-9);
       if (j >= N - 1) {
         lambda_[idx(i)] = lambda_[idx(N - 1)];
@@ -509,13 +548,21 @@ class Ilqr {
   Model& mutable_model() noexcept { return model_; }
 
   /// Stage cost l_t(x, u) and terminal cost l_N(x) with the stored weights and references.
+  /// On a graded grid the stage cost is scaled by the knot's stage_weight (knot_grid.hpp).
   Scalar stage_cost(int t, const StateVec& x, const InputVec& u) const {
     const StateVec e = x - xref_[idx(t)];
     const InputVec du = u - uref_[idx(t)];
+    Scalar l;
     if (diagonal_weights_)
-      return Scalar(0.5) * e.dot(q_diag_.cwiseProduct(e)) +
-             Scalar(0.5) * du.dot(r_diag_.cwiseProduct(du));
-    return Scalar(0.5) * e.dot(Q_.lazyProduct(e)) + Scalar(0.5) * du.dot(R_.lazyProduct(du));
+      l = Scalar(0.5) * e.dot(q_diag_.cwiseProduct(e)) +
+          Scalar(0.5) * du.dot(r_diag_.cwiseProduct(du));
+    else
+      l = Scalar(0.5) * e.dot(Q_.lazyProduct(e)) + Scalar(0.5) * du.dot(R_.lazyProduct(du));
+    return graded_ ? knot_weight(t) * l : l;
+  }
+  /// w_t = grid.stage_weight(t) (1 on a uniform grid).
+  Scalar knot_weight(int t) const noexcept {
+    return graded_ ? static_cast<Scalar>(grid_.stage_weight(t)) : Scalar(1);
   }
   Scalar terminal_cost(const StateVec& x) const {
     const StateVec e = x - xref_[idx(horizon_)];
@@ -677,7 +724,7 @@ class Ilqr {
     for (int t = 0; t < horizon_; ++t) {
       J += stage_cost(t, x_[idx(t)], u_[idx(t)]);
       if (constraint_rows_ > 0) J += constrained_penalty(t, x_[idx(t)], u_[idx(t)], c_[idx(t)]);
-      model_.step(x_[idx(t)], u_[idx(t)], x_[idx(t + 1)]);
+      step_knot(t, x_[idx(t)], u_[idx(t)], x_[idx(t + 1)]);
     }
     J += terminal_cost(x_[idx(horizon_)]);
     if (!x_[idx(horizon_)].allFinite()) return std::numeric_limits<Scalar>::quiet_NaN();
@@ -696,7 +743,7 @@ class Ilqr {
       clamp_input(u);
       J += stage_cost(t, x_trial_[i], u);
       if (constraint_rows_ > 0) J += constrained_penalty(t, x_trial_[i], u, c_trial_[i]);
-      model_.step(x_trial_[i], u, x_trial_[i + 1]);
+      step_knot(t, x_trial_[i], u, x_trial_[i + 1]);
       if (!std::isfinite(J)) return std::numeric_limits<Scalar>::quiet_NaN();
     }
     J += terminal_cost(x_trial_[idx(horizon_)]);
@@ -739,23 +786,73 @@ class Ilqr {
   /// since the trajectory last changed (i >= cached_from_), else by the model (and cached).
   void linearize_knot(std::size_t i) {
     const bool cached = static_cast<int>(i) >= cached_from_;
+    const int t = static_cast<int>(i);
     if constexpr (kHasCompactCache) {
       if (cache_mode_ == CacheMode::kCompact) {
-        model_.linearization_from_cache(knot_cache(i), A_, B_);
+        const CompactCache& c = knot_cache(i);
+        if constexpr (detail::SupportsKnotPeriods<Model>::value) {
+          if (graded_) {
+            model_.linearization_from_cache_for(c, grid_.period(t), A_, B_);
+            return;
+          }
+        }
+        model_.linearization_from_cache(c, A_, B_);
         return;
       }
     }
     if (cache_mode_ == CacheMode::kFull) {
       if (!cached) {
-        model_.linearize(x_[i], u_[i], x_next_, A_cache_[i], B_cache_[i]);
+        linearize_model(t, A_cache_[i], B_cache_[i]);
         ++stats_.linearizations;
       }
       A_ = A_cache_[i];
       B_ = B_cache_[i];
       return;
     }
-    model_.linearize(x_[i], u_[i], x_next_, A_, B_);
+    linearize_model(t, A_, B_);
     ++stats_.linearizations;
+  }
+
+  // ---- the model at knot t: its own period, or the grid's (set_knot_grid) ----------------
+  void step_knot(int t, const StateVec& x, const InputVec& u, StateVec& x_next) const {
+    if constexpr (detail::SupportsKnotPeriods<Model>::value) {
+      if (graded_) {
+        model_.step_for(x, u, grid_.period(t), x_next);
+        return;
+      }
+    }
+    (void)t;
+    model_.step(x, u, x_next);
+  }
+  /// A, B of knot t at the trajectory's (x_t, u_t).
+  void linearize_model(int t, StateMat& A, InputMat& B) {
+    const std::size_t i = idx(t);
+    if constexpr (detail::SupportsKnotPeriods<Model>::value) {
+      if (graded_) {
+        model_.linearize_for(x_[i], u_[i], grid_.period(t), x_next_, A, B);
+        return;
+      }
+    }
+    model_.linearize(x_[i], u_[i], x_next_, A, B);
+  }
+  /// The compact cache of knot t at (x, u) (x_next: scratch).
+  void cache_knot(int t, const StateVec& x, const InputVec& u, StateVec& x_next,
+                  CompactCache& c) const {
+    if constexpr (kHasCompactCache) {
+      if constexpr (detail::SupportsKnotPeriods<Model>::value) {
+        if (graded_) {
+          model_.linearize_to_cache_for(x, u, grid_.period(t), x_next, c);
+          return;
+        }
+      }
+      model_.linearize_to_cache(x, u, x_next, c);
+    } else {
+      (void)t;
+      (void)x;
+      (void)u;
+      (void)x_next;
+      (void)c;
+    }
   }
 
   /// The compact cache of knot i of the current trajectory (linearised when not cached; with
@@ -764,12 +861,12 @@ class Ilqr {
     if constexpr (kHasCompactCache) {
       if (cache_mode_ == CacheMode::kCompact) {
         if (static_cast<int>(i) < cached_from_) {
-          model_.linearize_to_cache(x_[i], u_[i], x_next_, compact_cache_[i]);
+          cache_knot(static_cast<int>(i), x_[i], u_[i], x_next_, compact_cache_[i]);
           ++stats_.linearizations;
         }
         return compact_cache_[i];
       }
-      model_.linearize_to_cache(x_[i], u_[i], x_next_, scratch_cache_);
+      cache_knot(static_cast<int>(i), x_[i], u_[i], x_next_, scratch_cache_);
       ++stats_.linearizations;
     }
     return scratch_cache_;
@@ -811,7 +908,7 @@ class Ilqr {
       StateVec x_next;
       for (int t = begin; t < end; ++t) {
         const std::size_t i = static_cast<std::size_t>(t);
-        s->model_.linearize_to_cache(s->x_[i], s->u_[i], x_next, s->compact_cache_[i]);
+        s->cache_knot(t, s->x_[i], s->u_[i], x_next, s->compact_cache_[i]);
       }
     } else {
       (void)self;
@@ -823,7 +920,15 @@ class Ilqr {
   /// qf_ at knot i from the model's structured products with P_, p_ (products' order).
   void structured_q_function(std::size_t i) {
     if constexpr (kHasLqProducts) {
-      model_.lq_products(current_cache(i), P_, p_, lq_H_, lq_g_);
+      if constexpr (detail::SupportsKnotPeriods<Model>::value) {
+        if (graded_)
+          model_.lq_products_for(current_cache(i), grid_.period(static_cast<int>(i)), P_, p_,
+                                 lq_H_, lq_g_);
+        else
+          model_.lq_products(current_cache(i), P_, p_, lq_H_, lq_g_);
+      } else {
+        model_.lq_products(current_cache(i), P_, p_, lq_H_, lq_g_);
+      }
       riccati_q_function_from_products<kN, kM, Scalar>(lq_H_, lq_g_, Qo_, lux_zero_, R_, lx_,
                                                        lu_, qf_);
     } else {
@@ -834,7 +939,15 @@ class Ilqr {
   /// riccati_expected_change at knot i with A^T p0, B^T p0 from the model's lq_gradient.
   void structured_expected_change(std::size_t i, const GainMat& K, Scalar& d1, Scalar& d2) {
     if constexpr (kHasLqProducts) {
-      model_.lq_gradient(current_cache(i), p0_, lq_g_);
+      if constexpr (detail::SupportsKnotPeriods<Model>::value) {
+        if (graded_)
+          model_.lq_gradient_for(current_cache(i), grid_.period(static_cast<int>(i)), p0_,
+                                 lq_g_);
+        else
+          model_.lq_gradient(current_cache(i), p0_, lq_g_);
+      } else {
+        model_.lq_gradient(current_cache(i), p0_, lq_g_);
+      }
       const StateVec ATp0 = lq_g_.template head<kN>();
       const InputVec BTp0 = lq_g_.template tail<kM>();
       riccati_expected_change_from_products<kN, kM, Scalar>(ATp0, BTp0, lx_, lu_, qf_, K,
@@ -932,6 +1045,8 @@ class Ilqr {
   IlqrProgressCallback callback_ = nullptr;
   void* callback_data_ = nullptr;
   ParallelFor parallel_{};
+  KnotGrid grid_{};      ///< the knots' periods (uniform: the model's; set_knot_grid)
+  bool graded_ = false;  ///< grid_.graded()
 };
 
 // backward_pass() out of the class for the same reason as solve().
@@ -993,6 +1108,14 @@ typename Ilqr<Model, Storage, Clock>::BackwardResult Ilqr<Model, Storage, Clock>
       lx_.noalias() = Qs.lazyProduct(e_);
       lu_.noalias() = R_.lazyProduct(du_);
     }
+    // a graded grid's stage weight w (knot_grid.hpp): the gradient here, the Hessian's
+    // (w - 1) Q and (w - 1) R after the Q-function below
+    const Scalar w_t = knot_weight(t);
+    const bool weighted = graded_ && w_t != Scalar(1);
+    if (weighted) {
+      lx_ *= w_t;
+      lu_ *= w_t;
+    }
     // augmented Lagrangian (constraints.hpp): the gradient max(0, lambda + rho c) dc into
     // lx, lu; the Gauss-Newton Hessian below, once the Q-function exists
     // (c of the trajectory is the rollout's, c_; the Jacobian is evaluated only at a knot with
@@ -1025,6 +1148,16 @@ typename Ilqr<Model, Storage, Clock>::BackwardResult Ilqr<Model, Storage, Clock>
       structured_q_function(i);
     else
       riccati_q_function<kN, kM, Scalar>(A_, B_, P_, p_, Q_, lux_zero_, R_, lx_, lu_, qf_, ws_);
+    if (weighted) {
+      const Scalar dw = w_t - Scalar(1);
+      if (diagonal_weights_) {
+        qf_.Qxx.diagonal() += dw * qs_diag;
+        qf_.Quu.diagonal() += dw * r_diag_;
+      } else {
+        qf_.Qxx.noalias() += dw * Qs;
+        qf_.Quu.noalias() += dw * R_;
+      }
+    }
     if (active_rows > 0) {
       for (int row = 0; row < constraint_rows_; ++row) {
         if (!(al_w_(row) > Scalar(0))) continue;
