@@ -23,7 +23,8 @@ DOC_PAGE = os.path.join("docs", "benchmarks.md")  # the page with the markers, f
 UNIT_TO_US = {"ns": 1e-3, "us": 1.0, "ms": 1e3, "s": 1e6}
 
 # (label, benchmark name, value: "time" (real time) or a counter, display unit, target or None)
-# target: (comparison value in the display unit, text)
+# target: (comparison value in the display unit, text[, the -march=native column's value]);
+# a target missed is shown with its distance (measured / target)
 ROWS = [
     ("M (`mass_matrix`)", "BM_MassMatrix", "time", "us", None),
     ("f (`forcing`)", "BM_Forcing", "time", "us", None),
@@ -36,7 +37,7 @@ ROWS = [
      (2.0, "≤ 2 ms")),
     ("LQR control step", "BM_LqrControl", "time", "us", None),
     ("iLQR backward pass per knot, without linearisation (structured)", "BM_BackwardPass/1000",
-     "us_per_knot", "us", (4.0, "≤ 4 µs")),
+     "us_per_knot", "us", (8.0, "≤ 8 µs, ≤ 5 µs native (issue 21)", 5.0)),
     ("iLQR backward pass per knot, with linearisation", "BM_BackwardPassWithLinearize/1000",
      "us_per_knot", "us", None),
     ("iLQR backward pass per knot, dense [A B]ᵀP[A B] (comparison)", "BM_BackwardPassDense/1000",
@@ -46,13 +47,13 @@ ROWS = [
     ("one iLQR iteration, 1 000 knots", "BM_Iteration/1000", "time", "ms", None),
     ("one iLQR iteration, 40 000 knots", "BM_Iteration/40000", "time", "ms", None),
     ("whole 40 s, 40 000-knot spiral optimisation to convergence", "BM_Spiral40s", "time", "s",
-     (1.5, "≤ 1.5 s")),
+     (2.5, "≤ 2.5 s (issue 21)")),
     ("  its iterations", "BM_Spiral40s", "iterations", "", None),
     ("  iLQR memory per knot (arrays + linearisation cache)", "BM_Spiral40s", "bytes_per_knot",
      "B", None),
     ("  solver memory at 40 000 knots", "BM_Spiral40s", "solver_MB", "MB", None),
     ("MPC replan (100 knots, 1 iteration), median", "BM_MpcReplan/100",
-     "replan_us_median", "us", (1000.0, "≤ 1 ms")),
+     "replan_us_median", "us", (800.0, "≤ 0.8 ms (issue 21)")),
     ("MPC replan, p99", "BM_MpcReplan/100", "replan_us_p99", "us",
      (1500.0, "≤ 1.5 ms")),
     ("MPC replan, max", "BM_MpcReplan/100", "replan_us_max", "us", None),
@@ -132,8 +133,15 @@ def table(default, native):
         nb = native.get(name)
         nv = value(nb, what, unit) if nb is not None else None
         verdict = ""
-        if target is not None:
-            verdict = "met" if v <= target[0] else "**missed**"
+        if target is not None and len(target) > 2:  # a target for each column
+            parts = []
+            for col, val, tv in (("-O3", v, target[0]), ("native", nv, target[2])):
+                if val is None:
+                    continue
+                parts.append(f"{col} met" if val <= tv else f"{col} **missed** by {val / tv:.2f}×")
+            verdict = ", ".join(parts)
+        elif target is not None:
+            verdict = "met" if v <= target[0] else f"**missed** by {v / target[0]:.2f}×"
             if nv is not None and v > target[0] and nv <= target[0]:
                 verdict = "met with -march=native"
         lines.append(f"| {label} | {fmt(v, unit)} | {fmt(nv, unit)} | "

@@ -72,6 +72,8 @@ rep = {
     "ram_bytes": int(size["data"]) + int(size["bss"]) + stack,
     "mpc_horizon_knots": int(need(f, "mpc_horizon_knots", "float")),
     "mpc_knot_dt_s": need(f, "mpc_knot_dt_s", "float"),
+    "mpc_fine_knots": int(need(f, "mpc_fine_knots", "float")),
+    "mpc_coarse_knot_dt_s": need(f, "mpc_coarse_knot_dt_s", "float"),
     "mpc_workspace_bytes": int(need(f, "mpc_workspace_bytes", "float")),
     "forbidden_symbols": forbidden.split(),
     "instructions_per_replan": int(need(f, "instructions_per_replan", "float")),

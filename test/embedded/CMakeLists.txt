@@ -55,6 +55,9 @@ set(_linker_script ${CMAKE_CURRENT_SOURCE_DIR}/mps2_an500.ld)
 # Firmware horizon (knots) and knot period (ms) of the MPC: firmware_program.hpp.
 set(SLUNGLOAD_FW_HORIZON 25 CACHE STRING "MPC knots of the firmware")
 set(SLUNGLOAD_FW_KNOT_MS 40 CACHE STRING "MPC knot period of the firmware [ms]")
+# the graded grid: the first FINE_KNOTS knots of KNOT_MS, the rest of COARSE_MS (0: uniform)
+set(SLUNGLOAD_FW_FINE_KNOTS 15 CACHE STRING "MPC knots of the firmware's fine period (0: uniform)")
+set(SLUNGLOAD_FW_COARSE_MS 80 CACHE STRING "MPC coarse knot period of the firmware [ms]")
 
 # slungload_firmware_target(<name> <scalar>): the firmware program in that scalar.
 function(slungload_firmware_target name scalar)
@@ -93,7 +96,8 @@ function(slungload_firmware_target name scalar)
   # anything that needs the heap or a syscall fails to link.
   target_link_libraries(${name} PRIVATE -Wl,--start-group m c gcc -Wl,--end-group)
   target_compile_definitions(${name} PRIVATE SLUNGLOAD_FW_SCALAR=${scalar}
-    SLUNGLOAD_FW_HORIZON=${SLUNGLOAD_FW_HORIZON} SLUNGLOAD_FW_KNOT_MS=${SLUNGLOAD_FW_KNOT_MS})
+    SLUNGLOAD_FW_HORIZON=${SLUNGLOAD_FW_HORIZON} SLUNGLOAD_FW_KNOT_MS=${SLUNGLOAD_FW_KNOT_MS}
+    SLUNGLOAD_FW_FINE_KNOTS=${SLUNGLOAD_FW_FINE_KNOTS} SLUNGLOAD_FW_COARSE_MS=${SLUNGLOAD_FW_COARSE_MS})
 endfunction()
 
 # The firmware (float: its sizes are the report's) and the same program in double (the

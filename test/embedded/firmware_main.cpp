@@ -112,6 +112,8 @@ int main() {
   }
   platform_print_u64("mpc_horizon_knots", static_cast<unsigned long long>(slungload::firmware::kHorizon));
   platform_print_kv("mpc_knot_dt_s", slungload::firmware::kKnotDt);
+  platform_print_u64("mpc_fine_knots", static_cast<unsigned long long>(slungload::firmware::kFineKnots));
+  platform_print_kv("mpc_coarse_knot_dt_s", slungload::firmware::kCoarseKnotDt);
   platform_print_u64("mpc_workspace_bytes", g_program.controller().workspace_bytes());
   platform_print_u64("scalar_bytes", sizeof(Scalar));
   int rc = 0;

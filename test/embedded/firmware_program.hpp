@@ -40,10 +40,10 @@
 // a graded knot grid (knot_grid.hpp): the first SLUNGLOAD_FW_FINE_KNOTS knots of
 // SLUNGLOAD_FW_KNOT_MS, the rest of SLUNGLOAD_FW_COARSE_MS (0: uniform)
 #ifndef SLUNGLOAD_FW_FINE_KNOTS
-#define SLUNGLOAD_FW_FINE_KNOTS 0
+#define SLUNGLOAD_FW_FINE_KNOTS 15
 #endif
 #ifndef SLUNGLOAD_FW_COARSE_MS
-#define SLUNGLOAD_FW_COARSE_MS SLUNGLOAD_FW_KNOT_MS
+#define SLUNGLOAD_FW_COARSE_MS 80
 #endif
 
 namespace slungload::firmware {
