@@ -99,11 +99,12 @@ void set_latency(MpcSettings& m, const std::string& spec, const std::string& key
 void set_fixed_latency(MpcSettings& m, double seconds, const std::string& key);
 
 /// [constraints]: the stage constraints of the planning controllers (the MPC and the offline
-/// iLQR; slung_load_constraints.hpp). The LQR has none. Off by default: in the figure-eight
-/// campaigns the constrained MPC succeeded less often than the unconstrained one (held-out
-/// seed 3: 386/400 against 390/400; docs/constraints.md says why).
+/// iLQR; slung_load_constraints.hpp). The LQR has none. On by default since 2026-12-21: with
+/// the retried warm start the MPC with the tension floor succeeded more often than without on
+/// the tuning seed 1 (196/200 against 193/200) and on the held-out seed 3 (396/400 against
+/// 392/400; docs/constraints.md). configs/unconstrained.toml switches them off.
 struct ConstraintSettings {
-  bool enabled = false;
+  bool enabled = true;
   /// [N] lowest rope tension of every knot (README "Taut ropes": why 0.4 N), >= 0
   double min_tension = 0.4;
   /// [deg] largest quadrotor tilt, in (0, 90); 0: off
