@@ -297,6 +297,31 @@ TEST(ConfigMpcKeys, BadValuesNameTheKey) {
   }
 }
 
+TEST(ConfigMpcGrid, IsReadAndBadValuesNameTheKey) {
+  const ExperimentConfig c = slungload::io::parse_config(
+      "[mpc]\nhorizon = 50\nknot_dt = 0.015\nfine_knots = 25\ncoarse_knot_dt = 0.045\n");
+  EXPECT_EQ(c.mpc.fine_knots, 25);
+  EXPECT_EQ(c.mpc.coarse_knot_dt, 0.045);
+  EXPECT_NEAR(c.mpc.look_ahead(), 25 * 0.015 + 25 * 0.045, 1e-12);
+  EXPECT_EQ(to_json(c).at("mpc").at("fine_knots").get<int>(), 25);
+  // the default is the uniform grid, as the library's
+  const ExperimentConfig def;
+  EXPECT_EQ(def.mpc.fine_knots, slungload::MpcOptions{}.fine_knots);
+  EXPECT_NEAR(def.mpc.look_ahead(), def.mpc.horizon * def.mpc.knot_dt, 1e-12);
+  for (const char* v : {"-1", "101"}) {  // horizon 100 by default
+    const std::string e = load_error(std::string("[mpc]\nfine_knots = ") + v +
+                                     "\ncoarse_knot_dt = 0.03\n");
+    EXPECT_TRUE(contains(e, "mpc.fine_knots:")) << v << ": " << e;
+  }
+  for (const char* v : {"0.0", "0.01", "nan", "2.0"}) {  // below knot_dt 0.015, or above 1 s
+    const std::string e =
+        load_error(std::string("[mpc]\nfine_knots = 20\ncoarse_knot_dt = ") + v + "\n");
+    EXPECT_TRUE(contains(e, "mpc.coarse_knot_dt:")) << v << ": " << e;
+  }
+  const std::string e = load_error("[mpc]\nfine_knots = 2.5\n");
+  EXPECT_TRUE(contains(e, "mpc.fine_knots")) << e;
+}
+
 TEST(ConfigConstraints, AreReadAndBadValuesNameTheKey) {
   const ExperimentConfig c = slungload::io::parse_config(
       "[constraints]\nenabled = true\nmin_tension = 0.7\nmax_tilt_deg = 40.0\n"

@@ -329,6 +329,33 @@ TEST(KnotGrid, TheGradedMpcTracksAsTheUniformOneOfTheSameLookAhead) {
   EXPECT_LT(rms[1], rms[2]);
 }
 
+// The graded MPC's own path (the law, the shift, the warm start on the grid) in a short flight
+// that the sanitizer stage runs (the comparison above is left to scripts/test.sh there): 0.5 s
+// of the figure-eight on 20 knots (10 of 10 ms, 10 of 30 ms), every replan accepted, no
+// fallback, the command inside the rotor box at every call.
+TEST(KnotGrid, TheGradedMpcFliesAndReplansEveryPeriod) {
+  slungload::test::MpcFixture f;
+  const FigureEightReference fig8(FigureEightSpec{}, Vector3(0.0, 0.0, 1.0));
+  MpcOptions o;
+  o.horizon = 20;
+  o.fine_knots = 10;
+  o.coarse_knot_dt = 0.03;
+  auto mpc = f.make_mpc(fig8, o);
+  DiscretePlant<SlungLoadDiscrete> plant(f.plant_model);
+  ASSERT_TRUE(plant.reset(0.0, f.tr.x).ok());
+  VectorU u;
+  for (int k = 0; k < 500; ++k) {
+    const double t = k * 1e-3;
+    mpc->control(t, plant.state(), f.tr.x, u);
+    ASSERT_TRUE((u.array() >= f.p.rotor_speed_min).all() &&
+                (u.array() <= f.p.rotor_speed_max).all()) << t;
+    ASSERT_TRUE(plant.advance(u, 1e-3).ok()) << t;
+  }
+  EXPECT_EQ(mpc->stats().replans, 50);
+  EXPECT_EQ(mpc->stats().failed_replans, 0);
+  EXPECT_EQ(mpc->stats().fallback_steps, 0);
+}
+
 TEST(KnotGrid, TheMpcRefusesAnInvalidGrid) {
   slungload::test::MpcFixture f;
   MpcOptions o;

@@ -31,7 +31,10 @@
 // (late_plans); a plan received before its start is flown at its first knot until then.
 //
 // Plan: H knots of period h = model.dt() starting at t_p: (x*_i, u*_i, K_i), i = 0 .. H-1,
-// x*_H. Every `replan_period` seconds (a whole number of control periods) at a measurement
+// x*_H (on a graded grid, MpcOptions::fine_knots and coarse_knot_dt, knot i has its own
+// period h_i and starts at t_p + t_i, knot_grid.hpp: the shift below is then the position
+// s(elapsed + t_i) of each new knot in the last plan, and the references are sampled at the
+// knots' times). Every `replan_period` seconds (a whole number of control periods) at a measurement
 // (t, x):
 //   1. warm start by shifting the previous plan by s = (t - t_p) / h knots (not necessarily
 //      whole: a 10 ms replan period on 15 ms knots shifts by 2/3 of a knot):
