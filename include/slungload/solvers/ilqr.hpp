@@ -7,6 +7,9 @@
 //   minimise  J = sum_{t=0}^{N-1} [ 1/2 e_t^T Q e_t + 1/2 du_t^T R du_t ] + 1/2 e_N^T Qf e_N
 //   e_t = x_t - xref_t (n),  du_t = u_t - uref_t (m),  x_{t+1} = D.step(x_t, u_t),
 //   u_min <= u_t <= u_max (optional; entries may be infinite).
+// On a graded knot grid (set_knot_grid, knot_grid.hpp) the step of knot t is the model's at
+// the period h_t and its stage cost is weighted by w_t = h_t / h_f; a uniform grid (the
+// default) is the above bit for bit.
 //
 // One iteration:
 //  1. Backward pass, t = N-1 .. 0, starting from V_N = 1/2 e^T Qf e (P = Qf, p = Qf e_N):
