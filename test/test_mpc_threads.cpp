@@ -231,7 +231,9 @@ TEST(KnotWorker, EveryIndexIsRunOnceAndTheWorkerTakesPart) {
   // 2,000 runs of sizes 1..97 (chunks of 4, the last one short): each index of a run is
   // written exactly once, whichever thread claimed it. Then one run whose first chunk is held
   // until a chunk has run on another thread: the worker must take part (it is the only other
-  // thread), within 10 s.
+  // thread), within 10 s. (A CI run under TSan once failed here: the worker ran chunks 1-9
+  // between the caller's claim of chunk 0 and its store of the holder; the other chunks now
+  // wait for the holder.)
   KnotWorker worker;
   const ParallelFor pf = worker.parallel_for();
   std::vector<int> hits(97, 0);
@@ -264,9 +266,16 @@ TEST(KnotWorker, EveryIndexIsRunOnceAndTheWorkerTakesPart) {
         }
         std::this_thread::yield();
       }
-    } else if (h->holder.load() != std::thread::id() &&
-               h->holder.load() != std::this_thread::get_id()) {
-      h->other_ran.store(true);
+    } else {
+      // chunk 0 is claimed before any other (the counter hands them out in order), but its
+      // holder is stored only once its task starts: wait for it, or a chunk run in between
+      // (the worker can take all nine under TSan's slowdown) would not count
+      const auto t0 = std::chrono::steady_clock::now();
+      while (h->holder.load() == std::thread::id()) {
+        if (std::chrono::steady_clock::now() - t0 > std::chrono::seconds(10)) return;
+        std::this_thread::yield();
+      }
+      if (h->holder.load() != std::this_thread::get_id()) h->other_ran.store(true);
     }
   }, &held, 10 * KnotWorker::kChunk);
   EXPECT_FALSE(held.timed_out.load()) << "no chunk ran on a second thread";
