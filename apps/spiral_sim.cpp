@@ -408,6 +408,8 @@ nlohmann::json run_mpc(const Setup& s, io::OutputStage& out) {
   j["busy_skips"] = st.busy_skips;
   j["stale_requests"] = st.stale_requests;
   j["warm_start_retries"] = st.warm_start_retries;
+  j["constraint_extra_iterations"] = st.constraint_extra_iterations;
+  j["constraint_extra_replans"] = st.constraint_extra_replans;
   j["observer_gaps"] = st.observer_gaps;
   j["feedback_time_us_median"] = f.metrics.step_time_us_median;
   j["feedback_time_us_p99"] = f.metrics.step_time_us_p99;

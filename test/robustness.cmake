@@ -38,7 +38,11 @@ endif()
 if(TARGET campaign AND SLUNGLOAD_BASH AND NOT SLUNGLOAD_SANITIZER_SUBSET)
   add_test(NAME campaign_replay_retry
     COMMAND ${SLUNGLOAD_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/test_campaign_retry.sh
-            $<TARGET_FILE:campaign> ${CMAKE_CURRENT_BINARY_DIR}/campaign_replay_retry
-            ${PROJECT_SOURCE_DIR}/configs)
+            $<TARGET_FILE:campaign> ${CMAKE_CURRENT_BINARY_DIR}/campaign_replay_retry)
   set_tests_properties(campaign_replay_retry PROPERTIES TIMEOUT 300 LABELS apps)
+  # The MPC on seed 1's five recorded slack cases (test_campaign_taut.sh): six 3-s replays.
+  add_test(NAME campaign_replay_taut
+    COMMAND ${SLUNGLOAD_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/test_campaign_taut.sh
+            $<TARGET_FILE:campaign> ${CMAKE_CURRENT_BINARY_DIR}/campaign_replay_taut)
+  set_tests_properties(campaign_replay_taut PROPERTIES TIMEOUT 600 LABELS apps)
 endif()

@@ -10,14 +10,18 @@
 # now passes its singular point, 1.06 s without, but its rope goes slack at 2.39 s, a failure
 # of the tension margin that issue 20 tracks, not of the retry. docs/constraints.md lists the
 # five replays with both builds.)
-# Usage: test_campaign_retry.sh <campaign binary> <work dir> <configs dir>
+# Both flights run one iteration a replan (`[mpc] constraint_extra_iterations = 0`, the MPC
+# the retry was chosen on): with the default extra iteration on a violated plan, run 112's
+# replans no longer go non-finite, with or without the retry (test_campaign_taut.sh covers
+# that MPC).
+# Usage: test_campaign_retry.sh <campaign binary> <work dir>
 set -euo pipefail
-bin="$1" work="$2" configs="$3"
+bin="$1" work="$2"
 rm -rf "$work" && mkdir -p "$work" && cd "$work"
 seed=3927115505607289685
 fail() { echo "test_campaign_retry: $*" >&2; exit 1; }
-cp "$configs/constrained.toml" on.toml
-{ cat "$configs/constrained.toml"; printf '\n[mpc]\nretry_warm_start = false\n'; } > off.toml
+printf '[mpc]\nconstraint_extra_iterations = 0\n' > on.toml
+printf '[mpc]\nconstraint_extra_iterations = 0\nretry_warm_start = false\n' > off.toml
 run() {  # config, out dir: prints the replay's verdict line
   "$bin" replay --run-seed "$seed" --controllers mpc --config "$1" --duration 3 --quiet \
     --out "$2" 2>&1 | grep 'campaign replay: mpc' || true

@@ -381,6 +381,24 @@ TEST(ConfigMpcLatency, TheThreeModesAreReadAndBadValuesNameTheKey) {
     const std::string e = load_error(std::string("[mpc]\nretry_warm_start = ") + v + "\n");
     EXPECT_TRUE(contains(e, "mpc.retry_warm_start")) << v << ": " << e;
   }
+  // the extra iteration on a violated plan: 1 at 0.05 unless set; out of range is named
+  c = slungload::io::parse_config("");
+  EXPECT_EQ(c.mpc.constraint_extra_iterations, 1);
+  EXPECT_EQ(c.mpc.constraint_extra_violation, 0.05);
+  c = slungload::io::parse_config(
+      "[mpc]\nconstraint_extra_iterations = 0\nconstraint_extra_violation = 0.2\n");
+  EXPECT_EQ(c.mpc.constraint_extra_iterations, 0);
+  EXPECT_EQ(c.mpc.constraint_extra_violation, 0.2);
+  EXPECT_EQ(to_json(c).at("mpc").at("constraint_extra_iterations").get<int>(), 0);
+  EXPECT_EQ(to_json(c).at("mpc").at("constraint_extra_violation").get<double>(), 0.2);
+  for (const char* v : {"-1", "11", "1.5", "\"one\""}) {
+    const std::string e = load_error(std::string("[mpc]\nconstraint_extra_iterations = ") + v + "\n");
+    EXPECT_TRUE(contains(e, "mpc.constraint_extra_iterations")) << v << ": " << e;
+  }
+  for (const char* v : {"-0.1", "nan", "inf", "1000.0", "true"}) {
+    const std::string e = load_error(std::string("[mpc]\nconstraint_extra_violation = ") + v + "\n");
+    EXPECT_TRUE(contains(e, "mpc.constraint_extra_violation")) << v << ": " << e;
+  }
   EXPECT_EQ(slungload::io::parse_config("[mpc]\nlatency = 0\n").mpc.latency_mode, "zero");
   EXPECT_EQ(slungload::io::parse_config("").mpc.latency_mode, "zero");  // the default
   for (const char* v : {"-0.001", "2.0", "nan", "inf", "\"fast\"", "true"}) {

@@ -8,12 +8,15 @@
 //    the unconstrained optimum violates it, the constrained plan satisfies it at every knot
 //    (tensions recomputed here from model.hpp, not from the solver's values);
 //  * an infeasible start (controls at half the hover speed: the ropes nearly slack along the
-//    whole initial rollout) is reported and pulled back into the feasible set.
+//    whole initial rollout) is reported and pulled back into the feasible set;
+//  * the iteration budget extended on a violated plan (extra_iterations) gives bit for bit
+//    the solve of the larger budget, and below its threshold the solve of the smaller one.
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <limits>
 #include <cstdio>
+#include <memory>
 
 #include "slungload/model/discrete.hpp"
 #include "slungload/solvers/slung_load_constraints.hpp"
@@ -229,6 +232,63 @@ TEST(IlqrConstraints, AnInfeasibleStartIsReportedAndPulledBack) {
   std::printf("[ info ] start violation %.3f N, %d updates, lowest tension %.4f N\n",
               s.stats().initial_constraint_violation, s.stats().outer_updates, lo);
   EXPECT_GE(lo, t_min - 1e-3);
+}
+
+// The extended budget (IlqrConstraintOptions::extra_iterations; the MPC's
+// constraint_extra_iterations) against the solver that had the larger budget from the start:
+// a real-time-iteration solve (one iteration, one update, no gain refresh) of the hover with
+// the 1.6 N floor ends its first iteration still violated, so one extra iteration must give
+// bit for bit the solve of a two-iteration budget (the same multipliers through both
+// iterations, one update after them); a threshold above the violation must give the
+// one-iteration solve, bit for bit.
+TEST(IlqrConstraints, AViolatedPlanExtendsTheBudgetAsALargerBudgetWould) {
+  const Params p;
+  const fixtures::Trim tr = fixtures::hover_trim(p);
+  const SlungLoadDiscrete model(p, 0.01);
+  constexpr int N = 40;
+  const double t_min = 1.6;
+  const auto solve = [&](int iterations, int extra, double threshold) {
+    IlqrOptions o;
+    o.max_iterations = iterations;
+    o.refresh_gains = false;
+    o.constraints.max_outer_updates = 1;
+    o.constraints.extra_iterations = extra;
+    o.constraints.extra_iteration_violation = threshold;
+    auto s = std::make_unique<Ilqr<SlungLoadDiscrete>>(model, N, o);
+    hover_problem(*s, tr, p);
+    s->set_controls(tr.u);
+    EXPECT_TRUE(add_slung_load_constraints(*s, SlungLoadConstraintSpec{t_min}));
+    const IlqrStatus st = s->solve(tr.x);
+    EXPECT_TRUE(ilqr_plan_accepted(st, true)) << to_string(st);
+    return s;
+  };
+  const auto same = [&](const Ilqr<SlungLoadDiscrete>& a, const Ilqr<SlungLoadDiscrete>& b) {
+    bool eq = a.cost() == b.cost();
+    for (int t = 0; t < N; ++t)
+      eq = eq && (a.control(t).array() == b.control(t).array()).all() &&
+           (a.gain(t).array() == b.gain(t).array()).all() &&
+           (a.multiplier(t).array() == b.multiplier(t).array()).all();
+    return eq;
+  };
+  const auto one = solve(1, 0, 0.0), two = solve(2, 0, 0.0);
+  // the premise: one iteration leaves the floor violated (and the larger budget differs)
+  const double v1 = plan_min_tension(*one, p);
+  ASSERT_LT(v1, t_min - 0.01);
+  ASSERT_FALSE(same(*one, *two));
+  EXPECT_EQ(one->stats().extra_iterations, 0);
+
+  const auto extended = solve(1, 1, 0.5 * (t_min - v1));
+  EXPECT_EQ(extended->stats().extra_iterations, 1);
+  EXPECT_EQ(extended->stats().iterations, 2);
+  EXPECT_EQ(extended->stats().outer_updates, 1);
+  EXPECT_TRUE(same(*extended, *two));
+
+  const auto not_extended = solve(1, 1, 2.0 * (t_min - v1));  // above the violation
+  EXPECT_EQ(not_extended->stats().extra_iterations, 0);
+  EXPECT_EQ(not_extended->stats().iterations, 1);
+  EXPECT_TRUE(same(*not_extended, *one));
+  std::printf("[ info ] lowest tension after one iteration %.4f N, after two %.4f N\n", v1,
+              plan_min_tension(*two, p));
 }
 
 }  // namespace

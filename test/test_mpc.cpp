@@ -121,6 +121,15 @@ TEST(Mpc, AUserConstraintKeepsThePayloadUnderACeiling) {
                   mpc->stats().plan_max_constraint_violation);
       EXPECT_LE(mpc->stats().plan_max_constraint_violation, 0.15);
       EXPECT_GT(plant.state()(x_pos(qi::kZP)), z_max - 0.05);  // held just below it
+      // the plans that cross the ceiling by more than constraint_extra_violation (0.05 m
+      // here) ran extra iterations (one each, up to five in the cold start's five updates)
+      std::printf("[ info ] replans with an extra iteration: %lld of %lld\n",
+                  static_cast<long long>(mpc->stats().constraint_extra_replans),
+                  static_cast<long long>(mpc->stats().replans));
+      EXPECT_GT(mpc->stats().constraint_extra_replans, 0);
+      EXPECT_GE(mpc->stats().constraint_extra_iterations, mpc->stats().constraint_extra_replans);
+    } else {
+      EXPECT_EQ(mpc->stats().constraint_extra_replans, 0);  // nothing to violate
     }
   }
   std::printf("[ info ] highest payload altitude: %.4f m free, %.4f m under the %.2f m ceiling\n",

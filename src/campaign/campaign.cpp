@@ -85,7 +85,9 @@ nlohmann::json to_json(const RunRecord& r) {
           {"replan_latency_ms_max", num(r.replan_latency_ms_max)},
           {"plan_age_ms_max", num(r.plan_age_ms_max)},
           {"late_plans", r.late_plans},
-          {"max_command_step_rad_s", num(r.max_command_step_rad_s)}};
+          {"max_command_step_rad_s", num(r.max_command_step_rad_s)},
+          {"replans", r.replans},
+          {"constraint_extra_replans", r.constraint_extra_replans}};
 }
 
 RunRecord record_from_json(const nlohmann::json& j) {
@@ -122,6 +124,10 @@ RunRecord record_from_json(const nlohmann::json& j) {
     if (j.contains("late_plans")) r.late_plans = j.at("late_plans").get<long>();
     if (j.contains("max_command_step_rad_s"))
       r.max_command_step_rad_s = num_of(j.at("max_command_step_rad_s"));
+    // absent before the extra constraint rounds (2026-12-21): 0
+    if (j.contains("replans")) r.replans = j.at("replans").get<long>();
+    if (j.contains("constraint_extra_replans"))
+      r.constraint_extra_replans = j.at("constraint_extra_replans").get<long>();
     return r;
   } catch (const nlohmann::json::exception& e) {
     throw std::runtime_error(std::string("malformed run record: ") + e.what());
@@ -311,6 +317,8 @@ RunRecord Campaign::fly_seed(int run, std::uint64_t seed, ControllerKind kind,
         rec.plan_age_ms_max = 1e3 * ms.plan_age_max_s;
         rec.late_plans = static_cast<long>(ms.late_plans);
         rec.max_command_step_rad_s = ms.max_command_step;
+        rec.replans = static_cast<long>(ms.replans);
+        rec.constraint_extra_replans = static_cast<long>(ms.constraint_extra_replans);
         break;
       }
     }
@@ -551,7 +559,7 @@ std::string runs_csv(const nlohmann::json& manifest, const std::vector<RunRecord
         "gust_amplitude_m_s,noise_scale,delay_steps,rotor_tau_s,offset_position_m,"
         "offset_angle_max_deg,plan_max_constraint_violation,plan_min_tension_n,latency_mode,"
         "replan_latency_ms_median,replan_latency_ms_max,plan_age_ms_max,late_plans,"
-        "max_command_step_rad_s\n";
+        "max_command_step_rad_s,replans,constraint_extra_replans\n";
   char buf[64];
   const auto g = [&](double v) {
     std::snprintf(buf, sizeof buf, "%.9g", v);
@@ -576,7 +584,7 @@ std::string runs_csv(const nlohmann::json& manifest, const std::vector<RunRecord
        << ',' << g(r.plan_min_tension_n) << ',' << r.latency_mode << ','
        << g(r.replan_latency_ms_median) << ',' << g(r.replan_latency_ms_max) << ','
        << g(r.plan_age_ms_max) << ',' << r.late_plans << ',' << g(r.max_command_step_rad_s)
-       << '\n';
+       << ',' << r.replans << ',' << r.constraint_extra_replans << '\n';
   }
   return os.str();
 }

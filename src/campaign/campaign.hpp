@@ -94,6 +94,10 @@ struct RunRecord {
   double plan_age_ms_max = std::numeric_limits<double>::quiet_NaN();
   long late_plans = 0;
   double max_command_step_rad_s = std::numeric_limits<double>::quiet_NaN();
+  /// MPC: replans attempted, and those that ran extra iterations on a violated constraint
+  /// (MpcOptions::constraint_extra_iterations); 0 for the LQR and the iLQR
+  long replans = 0;
+  long constraint_extra_replans = 0;
 };
 
 nlohmann::json to_json(const RunRecord& r);

@@ -134,6 +134,8 @@ MpcSetupOptions mpc_setup_options(const io::ExperimentConfig& c) {
   mo.interpolate_controls = ms.interpolate_controls;
   mo.replan_blend = ms.replan_blend;
   mo.retry_warm_start = ms.retry_warm_start;
+  mo.constraint_extra_iterations = ms.constraint_extra_iterations;
+  mo.constraint_extra_violation = ms.constraint_extra_violation;
   // a graded grid (fine_knots of knot_dt, then coarse_knot_dt); all fine: the uniform grid
   if (ms.fine_knots > 0 && ms.fine_knots < ms.horizon && ms.coarse_knot_dt != ms.knot_dt) {
     mo.fine_knots = ms.fine_knots;

@@ -229,7 +229,8 @@ ExperimentConfig from_table(const toml::table& root, const std::filesystem::path
                 "reference_shape", "payload_position_weight", "estimate_disturbance",
                 "disturbance_time_constant", "disturbance_max_force", "disturbance_delay_steps",
                 "disturbance_rotor_time_constant", "latency", "interpolate_controls",
-                "replan_blend", "retry_warm_start", "fine_knots", "coarse_knot_dt"});
+                "replan_blend", "retry_warm_start", "fine_knots", "coarse_knot_dt",
+                "constraint_extra_iterations", "constraint_extra_violation"});
     read(*t, p, "horizon", c.mpc.horizon);
     read(*t, p, "knot_dt", c.mpc.knot_dt);
     read(*t, p, "replan_period", c.mpc.replan_period);
@@ -247,6 +248,8 @@ ExperimentConfig from_table(const toml::table& root, const std::filesystem::path
     read(*t, p, "retry_warm_start", c.mpc.retry_warm_start);
     read(*t, p, "fine_knots", c.mpc.fine_knots);
     read(*t, p, "coarse_knot_dt", c.mpc.coarse_knot_dt);
+    read(*t, p, "constraint_extra_iterations", c.mpc.constraint_extra_iterations);
+    read(*t, p, "constraint_extra_violation", c.mpc.constraint_extra_violation);
     if (const toml::node* n = t->get("latency")) {
       if (n->is_string())
         set_latency(c.mpc, *n->value<std::string>(), p + "latency");
@@ -663,6 +666,11 @@ void validate(const ExperimentConfig& c) {
           "mpc.coarse_knot_dt", "must be in [mpc.knot_dt, 1] s when mpc.fine_knots is set");
   require(c.mpc.iterations >= 1 && c.mpc.iterations <= 100, "mpc.iterations",
           "must be in [1, 100]");
+  require(c.mpc.constraint_extra_iterations >= 0 && c.mpc.constraint_extra_iterations <= 10,
+          "mpc.constraint_extra_iterations", "must be in [0, 10] (0: off)");
+  require(std::isfinite(c.mpc.constraint_extra_violation) &&
+              c.mpc.constraint_extra_violation >= 0.0 && c.mpc.constraint_extra_violation <= 100.0,
+          "mpc.constraint_extra_violation", "must be in [0, 100] (the constraint's units: N)");
   require_one_of(c.mpc.discretisation, kDiscretisations, "mpc.discretisation");
   static constexpr const char* kReferenceShapes[] = {"trim", "quasi_static"};
   require_one_of(c.mpc.reference_shape, kReferenceShapes, "mpc.reference_shape");
@@ -761,7 +769,9 @@ nlohmann::json to_json(const ExperimentConfig& c) {
               {"replan_blend", c.mpc.replan_blend},
               {"retry_warm_start", c.mpc.retry_warm_start},
               {"fine_knots", c.mpc.fine_knots},
-              {"coarse_knot_dt", c.mpc.coarse_knot_dt}};
+              {"coarse_knot_dt", c.mpc.coarse_knot_dt},
+              {"constraint_extra_iterations", c.mpc.constraint_extra_iterations},
+              {"constraint_extra_violation", c.mpc.constraint_extra_violation}};
   j["constraints"] = {{"enabled", c.constraints.enabled},
                       {"min_tension", c.constraints.min_tension},
                       {"max_tilt_deg", c.constraints.max_tilt_deg},

@@ -84,6 +84,10 @@ struct MpcSettings {
   /// coarse_knot_dt [s] (>= knot_dt); fine_knots = 0: every knot of knot_dt (the default)
   int fine_knots = 0;
   double coarse_knot_dt = 0.0;
+  /// iterations past `iterations` on a plan still violating a stage constraint by more than
+  /// constraint_extra_violation (MpcOptions::constraint_extra_iterations)
+  int constraint_extra_iterations = 1;
+  double constraint_extra_violation = 0.05;
   /// [s] the look-ahead: horizon knot_dt, or on a graded grid fine_knots knot_dt +
   /// (horizon - fine_knots) coarse_knot_dt
   double look_ahead() const {

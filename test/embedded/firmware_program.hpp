@@ -293,6 +293,10 @@ class Program {
     // no cold start: every replan, the first included, is one real-time iteration inside
     // the replan budget (a 20-iteration first solve would take ~20 budgets)
     o.cold_start_iterations = 0;
+    // no extra iteration on a plan that violates the tension floor (the host's default,
+    // MpcOptions::constraint_extra_iterations = 1): its worst case, two iterations a replan
+    // (~8e6 instructions), does not fit the 6e6 budget of one replan period
+    o.constraint_extra_iterations = 0;
     return o;
   }
 

@@ -104,6 +104,17 @@ struct MpcOptions {
   /// runs it before it hands over to the MPC). 0: as every replan.
   int cold_start_iterations = 20;
   int cold_start_updates = 5;
+  /// A replan whose plan still violates a stage constraint by more than
+  /// `constraint_extra_violation` (in the constraint's units: N for the rope tension) after
+  /// its `iterations` runs up to `constraint_extra_iterations` more, at the same multipliers,
+  /// before its one update (IlqrConstraintOptions::extra_iterations): the real-time
+  /// iteration's work doubled only where a rope unloads. The replan's worst case is
+  /// (iterations + constraint_extra_iterations) iterations. 0: never. An extra round with a
+  /// multiplier update of its own was tried and was worse: two updates a replan grow rho
+  /// x100 and the Q-function stiffens (docs/constraints.md). Chosen on seed 1 (README
+  /// "Taut ropes").
+  int constraint_extra_iterations = 1;
+  double constraint_extra_violation = 0.05;
 };
 
 namespace detail {
@@ -160,6 +171,10 @@ struct MpcStats {
   std::int64_t stale_requests = 0;
   std::int64_t deadline_misses = 0;
   std::int64_t warm_start_retries = 0;  ///< solves repeated after a non-finite one (retry_warm_start)
+  /// iterations run past `iterations` on plans still violating a constraint
+  /// (constraint_extra_iterations), and the replans that ran at least one
+  std::int64_t constraint_extra_iterations = 0;
+  std::int64_t constraint_extra_replans = 0;
   int iterations_last = 0;             ///< iLQR iterations of the last replan
   std::int64_t iterations_total = 0;
   double replan_time_last_s = 0.0;     ///< compute time (Clock) of the last replan

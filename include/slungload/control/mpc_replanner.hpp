@@ -107,6 +107,8 @@ class MpcReplanner {
     o.constraints.max_outer_updates = 1;  // one multiplier update per replan (mpc.hpp)
     o.constraints.penalty_init = options.constraint_penalty;
     o.constraints.penalty_max = options.constraint_penalty_max;
+    o.constraints.extra_iterations = options.constraint_extra_iterations;
+    o.constraints.extra_iteration_violation = options.constraint_extra_violation;
     valid_ = solver_.set_options(o) && solver_.set_budget(options.iterations, 1) &&
              options.cold_start_iterations >= 0 && options.cold_start_updates >= 1 &&
              options.constraint_penalty > 0.0 &&
@@ -356,6 +358,10 @@ class MpcReplanner {
     st.last_solve = status;
     st.iterations_last = solver_.stats().iterations;
     st.iterations_total += solver_.stats().iterations;
+    if (solver_.stats().extra_iterations > 0) {
+      st.constraint_extra_iterations += solver_.stats().extra_iterations;
+      ++st.constraint_extra_replans;
+    }
     const double J = static_cast<double>(solver_.cost());
     // a budget that ended on a rejected line search (kStepRejected) improved nothing: failed
     const bool ok = ilqr_plan_accepted(status, options_.accept_iteration_limit) &&

@@ -68,6 +68,12 @@ struct IlqrConstraintOptions {
   double penalty_factor = 10.0;   ///< rho growth on a row still violated, >= 1
   double penalty_max = 1e6;       ///< >= penalty_init
   double multiplier_max = 1e6;    ///< lambda's upper clamp, > 0
+  /// An inner solve that reaches its iteration budget with a constraint still violated by
+  /// more than `extra_iteration_violation` (constraint units) runs up to `extra_iterations`
+  /// more iterations at the same multipliers before the update (the MPC's real-time iteration
+  /// where a rope unloads: MpcOptions::constraint_extra_iterations). 0: never.
+  int extra_iterations = 0;
+  double extra_iteration_violation = 0.0;  ///< >= 0
 };
 
 /// phi(c) of one row (see the top).

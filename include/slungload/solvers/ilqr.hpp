@@ -53,7 +53,9 @@
 // Lagrangian around the iteration above. Every rollout adds phi(c) of each row to the cost,
 // the backward pass adds its gradient to lx, lu and its Gauss-Newton Hessian to the
 // Q-function, and solve() runs up to constraints.max_outer_updates inner solves (each the
-// iteration above with its own max_iterations budget), updating the multipliers and
+// iteration above with its own max_iterations budget, extended once by
+// constraints.extra_iterations when a row is still violated by more than
+// constraints.extra_iteration_violation at its end), updating the multipliers and
 // penalties after each:
 //   converged inner solve and max c <= tolerance   -> kConverged
 //   budget of updates used, inner converged         -> kConstraintsViolated (c > tolerance)
@@ -625,6 +627,25 @@ class Ilqr {
     stats_.max_multiplier = lam_max;
     return vmax;
   }
+  /// max over knots and rows of c at the current trajectory (0 without constraints).
+  double max_violation() const {
+    double vmax = 0.0;
+    for (int t = 0; t < horizon_; ++t)
+      for (int r = 0; r < constraint_rows_; ++r)
+        vmax = std::max(vmax, static_cast<double>(c_[idx(t)](r)));
+    return vmax;
+  }
+  /// The inner solve's budget at its end: extended once by extra_iterations when a
+  /// constraint is still violated by more than extra_iteration_violation (constraints.hpp).
+  bool extend_budget(int& budget, bool& extended) const {
+    const IlqrConstraintOptions& o = options_.constraints;
+    if (extended || constraint_rows_ == 0 || o.extra_iterations <= 0 ||
+        !(max_violation() > o.extra_iteration_violation))
+      return false;
+    budget += o.extra_iterations;
+    extended = true;
+    return true;
+  }
   /// One multiplier and penalty update at the current trajectory (see constraints.hpp), then
   /// cost_ with the new multipliers.
   void update_multipliers() {
@@ -663,7 +684,8 @@ class Ilqr {
            o.constraints.tolerance >= 0.0 && o.constraints.penalty_init > 0.0 &&
            o.constraints.penalty_factor >= 1.0 &&
            o.constraints.penalty_max >= o.constraints.penalty_init &&
-           o.constraints.multiplier_max > 0.0;
+           o.constraints.multiplier_max > 0.0 && o.constraints.extra_iterations >= 0 &&
+           o.constraints.extra_iteration_violation >= 0.0;
   }
   static double seconds(typename Clock::time_point a, typename Clock::time_point b) {
     return std::chrono::duration<double>(b - a).count();
@@ -1286,6 +1308,8 @@ IlqrStatus Ilqr<Model, Storage, Clock>::solve_inner(const StateVec& x0,
   double dmu = 1.0;
   bool cost_converged = false;  // previous accepted step decreased J by < tolerance
   bool stepped = false;         // trajectory changed since the last backward pass
+  int budget = options_.max_iterations;  // extended on a violated constraint (extend_budget)
+  bool extended = false;
   for (int iter = 0;; ++iter) {
     IlqrIterationStats it;
     it.iteration = iter;
@@ -1347,11 +1371,12 @@ IlqrStatus Ilqr<Model, Storage, Clock>::solve_inner(const StateVec& x0,
       if (!record(it)) return finish(IlqrStatus::kAborted, t_solve);
       return finish(IlqrStatus::kConverged, t_solve);
     }
-    if (iter >= options_.max_iterations) {  // only reached through the gain refresh
+    if (iter >= budget) {  // only reached through the gain refresh
       it.time_s = seconds(t_iter, Clock::now());
       if (!record(it)) return finish(IlqrStatus::kAborted, t_solve);
       return finish(IlqrStatus::kIterationLimit, t_solve);
     }
+    if (iter >= options_.max_iterations) ++stats_.extra_iterations;
     // 3. forward pass with backtracking line search
     Scalar alpha = Scalar(1);
     const Scalar ls_factor = static_cast<Scalar>(options_.ls_factor);
@@ -1396,9 +1421,11 @@ IlqrStatus Ilqr<Model, Storage, Clock>::solve_inner(const StateVec& x0,
     // Last forward pass: stop here, or go round once more for the gain refresh (the loop
     // then ends after the backward pass, at the check iter >= max_iterations above). A last
     // pass that rejected every step says so: the budget ended without improvement.
-    if (iter + 1 >= options_.max_iterations && !it.accepted)
+    // A constraint still violated extends the budget once (extend_budget).
+    if (iter + 1 >= budget && extend_budget(budget, extended)) continue;
+    if (iter + 1 >= budget && !it.accepted)
       return finish(IlqrStatus::kStepRejected, t_solve);
-    if (iter + 1 >= options_.max_iterations && !(options_.refresh_gains && stepped))
+    if (iter + 1 >= budget && !(options_.refresh_gains && stepped))
       return finish(IlqrStatus::kIterationLimit, t_solve);
   }
 }

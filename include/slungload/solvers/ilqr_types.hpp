@@ -165,6 +165,9 @@ struct IlqrSolveStats {
   double solve_time_s = 0.0;
   // ---- stage constraints (constraints.hpp; all 0 without) --------------------------------
   int outer_updates = 0;             ///< multiplier updates (inner solves) of this solve
+  /// iterations run past max_iterations on a violated constraint
+  /// (IlqrConstraintOptions::extra_iterations; counted in `iterations` too)
+  int extra_iterations = 0;
   /// max over knots and rows of c at the first rollout (> 0: an infeasible start) and at the
   /// returned trajectory
   double initial_constraint_violation = 0.0;
