@@ -1419,7 +1419,7 @@ IlqrStatus Ilqr<Model, Storage, Clock>::solve_inner(const StateVec& x0,
     if (!record(it)) return finish(IlqrStatus::kAborted, t_solve);
     if (!it.accepted && mu > options_.mu_max) return finish(IlqrStatus::kNoDescent, t_solve);
     // Last forward pass: stop here, or go round once more for the gain refresh (the loop
-    // then ends after the backward pass, at the check iter >= max_iterations above). A last
+    // then ends after the backward pass, at the check iter >= budget above). A last
     // pass that rejected every step says so: the budget ended without improvement.
     // A constraint still violated extends the budget once (extend_budget).
     if (iter + 1 >= budget && extend_budget(budget, extended)) continue;
