@@ -18,6 +18,10 @@ if(SLUNGLOAD_SANITIZER_SUBSET)
   target_compile_definitions(test_mpc PRIVATE SLUNGLOAD_NOALLOC_STEPS=20000)
 endif()
 
+# the rope-tension guard of the MPC's feedback (control/tension_guard.hpp)
+slungload_add_gtest(test_tension_guard HEAP_GUARD
+  SOURCES ${CMAKE_CURRENT_LIST_DIR}/test_tension_guard.cpp)
+
 # the replanner on its own thread beside the feedback, and the triple buffer between them
 # (also built and run under ThreadSanitizer by scripts/tsan.sh)
 slungload_add_gtest(test_mpc_threads SOURCES ${CMAKE_CURRENT_LIST_DIR}/test_mpc_threads.cpp)

@@ -76,7 +76,8 @@ namespace slungload {
 
 enum class ControlStatus {
   kOk = 0,    ///< the nominal law, no bound active
-  kLimited,   ///< the nominal law, at least one input clamped to its bound
+  kLimited,   ///< the nominal law, at least one input clamped to its bound (the MPC: or
+              ///< raised by its rope-tension guard, MpcOptions::tension_guard)
   kFallback,  ///< the nominal law could not be used (bad measurement, failed replan, plan
               ///< exhausted): u comes from the controller's documented safe law
   kFailed,    ///< no law available (not designed / not solved): u is the safe default the

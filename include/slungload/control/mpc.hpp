@@ -88,6 +88,15 @@
 // constraint still violated (kConstraintsViolated) is flown as a plan at its iteration limit
 // is. stats() keeps the largest violation and each constraint's largest c over the plans
 // flown.
+// Tension guard (MpcOptions::tension_guard = T_g > 0; models with params()): the last stage
+// of every command of a usable measurement (the plan's law, a stale plan's, the fallback
+// LQR's): when the command leaves a rope's model tension at the measured state below T_g,
+// tension_guard.hpp raises that quadrotor's collective thrust, its torques unchanged, until
+// the rope is at T_g (within the rotor bounds), and the call returns kLimited (counted in
+// stats().tension_guard_calls). The plan's floor holds at knots planned from a measurement
+// one latency old; the guard holds at every call on the current one. It is not in the
+// latency prediction (which flies the plan's law alone) and costs one tension evaluation a
+// call, three when it acts.
 // Periodic coordinates: the measurement's angles (MeasurementCheck::periodic) are moved by
 // 2 pi n onto the branch of the plan at t (the trim before any plan) before any use (observer,
 // replan, feedback), so an estimator that reports yaw wrapped to (-pi, pi] or [0, 2 pi) is
@@ -137,6 +146,7 @@
 #include "slungload/control/mpc_plan.hpp"
 #include "slungload/control/mpc_replanner.hpp"
 #include "slungload/control/plan_exchange.hpp"
+#include "slungload/control/tension_guard.hpp"
 #include "slungload/reference/reference.hpp"
 #include "slungload/solvers/ilqr.hpp"
 #include "slungload/solvers/storage.hpp"
@@ -174,6 +184,12 @@ class Mpc {
              std::isfinite(options.replan_blend) && options.replan_blend >= 0.0 &&
              (options.execution == MpcExecution::kInline ||
               options.execution == MpcExecution::kExternal);
+    valid_ = valid_ && std::isfinite(options.tension_guard) && options.tension_guard >= 0.0;
+    if constexpr (detail::HasParams<Model>::value) {
+      guard_ = Guard(model.params(), options.tension_guard);
+    } else {
+      valid_ = valid_ && options.tension_guard == 0.0;
+    }
     for (int i = 0; i < 3; ++i) ex_.plans.slot(i).assign(replanner_.solver().horizon());
     const double every = options.replan_period / options.control_dt;  // range-checked
     replan_every_ =
@@ -333,11 +349,26 @@ class Mpc {
       if (age > stats_.plan_age_max_s) stats_.plan_age_max_s = age;
       ControlStatus s = law().command(p, t, xu_, u);
       if (s != ControlStatus::kFallback) s = blend(t, u, s);
+      s = guard(u, s);
       const bool fresh = !ex_.stale.load(std::memory_order_acquire);
       if (!fresh && s != ControlStatus::kFallback) return count(ControlStatus::kFallback);
       return s == ControlStatus::kFallback ? count(s) : s;
     }
-    return count(lqr_or_trim(t, xu_, u));
+    return count(guard(u, lqr_or_trim(t, xu_, u)));
+  }
+
+  /// The tension guard on the command of a usable measurement (MpcOptions::tension_guard,
+  /// tension_guard.hpp): kLimited when it raised the command (a fallback stays kFallback).
+  ControlStatus guard(InputVec& u, ControlStatus s) noexcept {
+    if constexpr (detail::HasParams<Model>::value) {
+      if (!guard_.enabled()) return s;
+      if (!guard_.apply(xu_, u, law().lo, law().hi).acted) return s;
+      ++stats_.tension_guard_calls;
+      return s == ControlStatus::kOk ? ControlStatus::kLimited : s;
+    } else {
+      (void)u;
+      return s;
+    }
   }
 
   /// Command continuity at a plan switch (MpcOptions::replan_blend = T > 0): the first call
@@ -492,6 +523,8 @@ class Mpc {
   bool valid_ = false;
   const FallbackLqr* fallback_ = nullptr;
   MeasurementCheck<Model::kStates, Scalar> check_;
+  using Guard = std::conditional_t<detail::HasParams<Model>::value, TensionGuard<Scalar>, char>;
+  Guard guard_{};  ///< the tension guard (models with params(); see guard())
   std::int64_t replan_every_ = 10;
   MpcStats stats_;  ///< both sides' counters (MpcStats says which are whose)
 };

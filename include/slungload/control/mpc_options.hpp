@@ -115,6 +115,10 @@ struct MpcOptions {
   /// "Taut ropes").
   int constraint_extra_iterations = 1;
   double constraint_extra_violation = 0.05;
+  /// [N] the rope-tension guard's floor (tension_guard.hpp; models with params()): every
+  /// feedback call whose command leaves a rope's model tension at the measured state below
+  /// it raises that quadrotor's collective thrust to bring it there. 0: off.
+  double tension_guard = 0.0;
 };
 
 namespace detail {
@@ -158,6 +162,7 @@ struct MpcStats {
   std::int64_t plans_received = 0;     ///< plans the feedback took over
   double plan_age_max_s = 0.0;         ///< largest t - (the measurement of the plan flown)
   double max_command_step = 0.0;       ///< [rad/s] largest |u_k - u_{k-1}|_inf of the calls
+  std::int64_t tension_guard_calls = 0;  ///< calls whose command the tension guard raised
   // ---- the replanner ----
   std::int64_t replans = 0;            ///< attempted
   std::int64_t failed_replans = 0;     ///< refused: status not accepted, cost, non-finite
