@@ -410,6 +410,7 @@ nlohmann::json run_mpc(const Setup& s, io::OutputStage& out) {
   j["warm_start_retries"] = st.warm_start_retries;
   j["constraint_extra_iterations"] = st.constraint_extra_iterations;
   j["constraint_extra_replans"] = st.constraint_extra_replans;
+  j["tension_guard_calls"] = st.tension_guard_calls;
   j["observer_gaps"] = st.observer_gaps;
   j["feedback_time_us_median"] = f.metrics.step_time_us_median;
   j["feedback_time_us_p99"] = f.metrics.step_time_us_p99;

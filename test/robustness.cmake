@@ -33,7 +33,7 @@ if(TARGET campaign)
   set_tests_properties(campaign_soak_short PROPERTIES TIMEOUT 1500 COST 1000 LABELS apps)
 endif()
 
-# The retried warm start on seed 1's run 108 (test_campaign_retry.sh): two 3-s replays, with
+# The retried warm start on seed 1's run 112 (test_campaign_retry.sh): two 3-s replays, with
 # and without the retry. Not in the sanitizer subset (a CVODE flight of the full MPC).
 if(TARGET campaign AND SLUNGLOAD_BASH AND NOT SLUNGLOAD_SANITIZER_SUBSET)
   add_test(NAME campaign_replay_retry
@@ -45,4 +45,10 @@ if(TARGET campaign AND SLUNGLOAD_BASH AND NOT SLUNGLOAD_SANITIZER_SUBSET)
     COMMAND ${SLUNGLOAD_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/test_campaign_taut.sh
             $<TARGET_FILE:campaign> ${CMAKE_CURRENT_BINARY_DIR}/campaign_replay_taut)
   set_tests_properties(campaign_replay_taut PROPERTIES TIMEOUT 600 LABELS apps)
+  # The feedback's tension guard (off by default) on seed 2's run 54 with 8 ms latency
+  # (test_campaign_guard.sh): two 3-s replays, with and without the guard.
+  add_test(NAME campaign_replay_guard
+    COMMAND ${SLUNGLOAD_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/test_campaign_guard.sh
+            $<TARGET_FILE:campaign> ${CMAKE_CURRENT_BINARY_DIR}/campaign_replay_guard)
+  set_tests_properties(campaign_replay_guard PROPERTIES TIMEOUT 300 LABELS apps)
 endif()

@@ -350,6 +350,20 @@ TEST(ConfigConstraints, AreReadAndBadValuesNameTheKey) {
         load_error(std::string("[constraints]\nmin_payload_altitude = ") + v + "\n");
     EXPECT_TRUE(contains(e, "constraints.min_payload_altitude:")) << v << ": " << e;
   }
+  // the MPC's tension guard: off unless set
+  EXPECT_EQ(slungload::io::parse_config("").constraints.guard_tension, 0.0);
+  EXPECT_EQ(slungload::io::parse_config("[constraints]\nguard_tension = 0.2\n")
+                .constraints.guard_tension,
+            0.2);
+  EXPECT_EQ(to_json(slungload::io::parse_config("[constraints]\nguard_tension = 0.25\n"))
+                .at("constraints")
+                .at("guard_tension")
+                .get<double>(),
+            0.25);
+  for (const char* v : {"-0.1", "nan", "inf", "1e3", "true"}) {
+    const std::string e = load_error(std::string("[constraints]\nguard_tension = ") + v + "\n");
+    EXPECT_TRUE(contains(e, "constraints.guard_tension")) << v << ": " << e;
+  }
   std::string e = load_error("[constraints]\nenabled = 1\n");
   EXPECT_TRUE(contains(e, "constraints.enabled")) << e;
   e = load_error("[constraints]\nmin_tensoin = 0.4\n");

@@ -87,7 +87,8 @@ nlohmann::json to_json(const RunRecord& r) {
           {"late_plans", r.late_plans},
           {"max_command_step_rad_s", num(r.max_command_step_rad_s)},
           {"replans", r.replans},
-          {"constraint_extra_replans", r.constraint_extra_replans}};
+          {"constraint_extra_replans", r.constraint_extra_replans},
+          {"tension_guard_calls", r.tension_guard_calls}};
 }
 
 RunRecord record_from_json(const nlohmann::json& j) {
@@ -128,6 +129,9 @@ RunRecord record_from_json(const nlohmann::json& j) {
     if (j.contains("replans")) r.replans = j.at("replans").get<long>();
     if (j.contains("constraint_extra_replans"))
       r.constraint_extra_replans = j.at("constraint_extra_replans").get<long>();
+    // absent before the tension guard (2026-12-21): 0
+    if (j.contains("tension_guard_calls"))
+      r.tension_guard_calls = j.at("tension_guard_calls").get<long>();
     return r;
   } catch (const nlohmann::json::exception& e) {
     throw std::runtime_error(std::string("malformed run record: ") + e.what());
@@ -319,6 +323,7 @@ RunRecord Campaign::fly_seed(int run, std::uint64_t seed, ControllerKind kind,
         rec.max_command_step_rad_s = ms.max_command_step;
         rec.replans = static_cast<long>(ms.replans);
         rec.constraint_extra_replans = static_cast<long>(ms.constraint_extra_replans);
+        rec.tension_guard_calls = static_cast<long>(ms.tension_guard_calls);
         break;
       }
     }
@@ -559,7 +564,7 @@ std::string runs_csv(const nlohmann::json& manifest, const std::vector<RunRecord
         "gust_amplitude_m_s,noise_scale,delay_steps,rotor_tau_s,offset_position_m,"
         "offset_angle_max_deg,plan_max_constraint_violation,plan_min_tension_n,latency_mode,"
         "replan_latency_ms_median,replan_latency_ms_max,plan_age_ms_max,late_plans,"
-        "max_command_step_rad_s,replans,constraint_extra_replans\n";
+        "max_command_step_rad_s,replans,constraint_extra_replans,tension_guard_calls\n";
   char buf[64];
   const auto g = [&](double v) {
     std::snprintf(buf, sizeof buf, "%.9g", v);
@@ -584,7 +589,8 @@ std::string runs_csv(const nlohmann::json& manifest, const std::vector<RunRecord
        << ',' << g(r.plan_min_tension_n) << ',' << r.latency_mode << ','
        << g(r.replan_latency_ms_median) << ',' << g(r.replan_latency_ms_max) << ','
        << g(r.plan_age_ms_max) << ',' << r.late_plans << ',' << g(r.max_command_step_rad_s)
-       << ',' << r.replans << ',' << r.constraint_extra_replans << '\n';
+       << ',' << r.replans << ',' << r.constraint_extra_replans << ',' << r.tension_guard_calls
+       << '\n';
   }
   return os.str();
 }

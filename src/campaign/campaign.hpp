@@ -98,6 +98,8 @@ struct RunRecord {
   /// (MpcOptions::constraint_extra_iterations); 0 for the LQR and the iLQR
   long replans = 0;
   long constraint_extra_replans = 0;
+  /// MPC: feedback calls whose command the rope-tension guard raised (MpcOptions::tension_guard)
+  long tension_guard_calls = 0;
 };
 
 nlohmann::json to_json(const RunRecord& r);

@@ -141,6 +141,7 @@ MpcSetupOptions mpc_setup_options(const io::ExperimentConfig& c) {
     mo.fine_knots = ms.fine_knots;
     mo.coarse_knot_dt = ms.coarse_knot_dt;
   }
+  mo.tension_guard = c.constraints.enabled ? c.constraints.guard_tension : 0.0;
   o.constraints = c.constraints.enabled;
   o.constraint_spec = constraint_spec(c);
   return o;

@@ -262,12 +262,13 @@ ExperimentConfig from_table(const toml::table& root, const std::filesystem::path
   if (const auto* t = sub(root, "", "constraints")) {
     const std::string p = "constraints.";
     check_keys(*t, p, {"enabled", "min_tension", "max_tilt_deg", "min_payload_altitude",
-                       "max_rope_beta_deg"});
+                       "max_rope_beta_deg", "guard_tension"});
     read(*t, p, "enabled", c.constraints.enabled);
     read(*t, p, "min_tension", c.constraints.min_tension);
     read(*t, p, "max_tilt_deg", c.constraints.max_tilt_deg);
     read(*t, p, "min_payload_altitude", c.constraints.min_payload_altitude);
     read(*t, p, "max_rope_beta_deg", c.constraints.max_rope_beta_deg);
+    read(*t, p, "guard_tension", c.constraints.guard_tension);
   }
   validate(c);
   return c;
@@ -648,6 +649,9 @@ void validate(const ExperimentConfig& c) {
   require(std::isfinite(c.constraints.min_tension) && c.constraints.min_tension >= 0.0 &&
               c.constraints.min_tension <= 100.0,
           "constraints.min_tension", "must be in [0, 100] N");
+  require(std::isfinite(c.constraints.guard_tension) && c.constraints.guard_tension >= 0.0 &&
+              c.constraints.guard_tension <= 100.0,
+          "constraints.guard_tension", "must be in [0, 100] N (0: off)");
   require(c.constraints.max_tilt_deg >= 0.0 && c.constraints.max_tilt_deg < 90.0,
           "constraints.max_tilt_deg", "must be in [0, 90) deg (0: off)");
   require(c.constraints.max_rope_beta_deg >= 0.0 && c.constraints.max_rope_beta_deg < 90.0,
@@ -774,6 +778,7 @@ nlohmann::json to_json(const ExperimentConfig& c) {
               {"constraint_extra_violation", c.mpc.constraint_extra_violation}};
   j["constraints"] = {{"enabled", c.constraints.enabled},
                       {"min_tension", c.constraints.min_tension},
+                      {"guard_tension", c.constraints.guard_tension},
                       {"max_tilt_deg", c.constraints.max_tilt_deg},
                       {"max_rope_beta_deg", c.constraints.max_rope_beta_deg},
                       {"min_payload_altitude",
