@@ -7,25 +7,20 @@
 # at 0.2 N (configs/latency_8ms_guard.toml) the flight's first 3 s complete taut with the
 # lowest tension above a quarter of the guard's floor, and the guard has acted. Both
 # directions are checked, so a guard that stopped working, or a case that stopped needing it,
-# fails this test.
+# fails this test. Both flights run the observer told no rotor lag (the default until
+# 2026-12-21, when the guard was measured): with the 20 ms it assumes since, run 54 stays taut
+# without the guard (test_campaign_rotor_lag.sh).
 # Usage: test_campaign_guard.sh <campaign binary> <work dir>
 set -euo pipefail
-bin="$1" work="$2"
-rm -rf "$work" && mkdir -p "$work" && cd "$work"
+test_name=test_campaign_guard bin="$1" work="$2"
+. "$(dirname "${BASH_SOURCE[0]}")/support/replay.sh"
 seed=7005202896982378657
-fail() { echo "test_campaign_guard: $*" >&2; exit 1; }
-printf '[mpc]\nlatency = 0.008\n[constraints]\nguard_tension = 0.2\n' > on.toml
-printf '[mpc]\nlatency = 0.008\n' > off.toml
-run() {  # config, out dir: prints the replay's verdict line
-  "$bin" replay --run-seed "$seed" --controllers mpc --config "$1" --duration 3 --quiet \
-    --out "$2" 2>&1 | grep 'campaign replay: mpc' || true
-}
-on=$(run on.toml on)
-off=$(run off.toml off)
+printf '[mpc]\nlatency = 0.008\ndisturbance_rotor_time_constant = 0.0\n[constraints]\nguard_tension = 0.2\n' > on.toml
+printf '[mpc]\nlatency = 0.008\ndisturbance_rotor_time_constant = 0.0\n' > off.toml
+on=$(replay "$seed" on on.toml)
+off=$(replay "$seed" off off.toml)
 echo "with the guard:    $on"
 echo "without the guard: $off"
-# (3 s of a 15-s run: the success bound on the rms is the 15 s flight's, so only the ropes and
-# the configuration are judged here, as test_campaign_taut.sh does)
 case "$on" in *"rope slack"*|*"singular"*|"") fail "with the guard: $on" ;; esac
 case "$off" in *"rope slack"*) ;; *) fail "without the guard the rope did not go slack: $off" ;; esac
 python3 - <<'PY' || fail "the guard's counts or tensions are wrong"

@@ -78,6 +78,25 @@ TEST(ConfigFile, CommittedSpiralTomlIsExactlyTheDefaults) {
 
 TEST(ConfigFile, DefaultsValidate) { EXPECT_EQ(validate_error(ExperimentConfig{}), ""); }
 
+// Every committed configuration loads (the README's and the docs' commands name them): a key
+// renamed or removed, or a value a default change left out of range, fails here, not in a
+// user's campaign. The files that pin an old default must still differ from the defaults.
+TEST(ConfigFile, EveryCommittedConfigLoads) {
+  int n = 0;
+  for (const auto& e : std::filesystem::directory_iterator(std::string(SLUNGLOAD_SOURCE_DIR) +
+                                                           "/configs")) {
+    if (e.path().extension() != ".toml") continue;
+    ++n;
+    EXPECT_NO_THROW({
+      const ExperimentConfig c = load_config(e.path().string());
+      EXPECT_EQ(validate_error(c), "") << e.path();
+      if (e.path().filename() != "spiral.toml")
+        EXPECT_NE(to_json(c), to_json(ExperimentConfig{})) << e.path() << " is the default";
+    }) << e.path();
+  }
+  EXPECT_GE(n, 2);
+}
+
 TEST(ConfigFile, ToJsonCarriesTheNewKeys) {
   const nlohmann::json j = to_json(ExperimentConfig{});
   EXPECT_EQ(j.at("reference").at("kind"), "spiral");

@@ -66,7 +66,7 @@ struct MpcSettings {
   double disturbance_time_constant = 0.04; ///< [s] the observer's tau, > 0
   double disturbance_max_force = 3.0;      ///< [N] bound on each estimated force, > 0
   int disturbance_delay_steps = 0;         ///< the observer's assumed command delay [dt]
-  double disturbance_rotor_time_constant = 0.0;  ///< [s] its assumed rotor lag
+  double disturbance_rotor_time_constant = 0.02;  ///< [s] its assumed rotor lag (MpcOptions')
   /// [mpc] latency: "zero" (the plan flown from its own measurement's instant), a number of
   /// seconds ("fixed": each plan published that long after its measurement, deterministic),
   /// or "measured" (the replanner on its own thread beside the feedback, the flight paced

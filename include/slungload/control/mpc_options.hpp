@@ -84,7 +84,12 @@ struct MpcOptions {
   /// command `disturbance_delay_steps` control periods late (0 .. kMaxObserverDelaySteps),
   /// the rotor speeds lagging it with `disturbance_rotor_time_constant` [s] (0: instantly).
   int disturbance_delay_steps = 0;
-  double disturbance_rotor_time_constant = 0.0;
+  /// 20 ms since 2026-12-21 (0 before): the middle of the 0-40 ms rotor lags the campaign
+  /// draws (perturbation.hpp; small brushless motors, 20-50 ms), not a value fitted to a
+  /// seed. The lag the plant has and the model lacks is what the 8 ms-latency failures
+  /// shared; on a plant with instant rotors it costs nothing measurable (README, "Taut
+  /// ropes": the held-out seeds, and the nominal flights with and without it).
+  double disturbance_rotor_time_constant = 0.02;
   /// The reference states and input references of the horizon (reference_shape.hpp):
   /// kTrim, the trim's angles and rotor speeds beside the payload's path (the paper's choice),
   /// or kQuasiStatic, the relative equilibrium of the path's acceleration at every knot
