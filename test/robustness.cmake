@@ -45,15 +45,16 @@ if(TARGET campaign AND SLUNGLOAD_BASH AND NOT SLUNGLOAD_SANITIZER_SUBSET)
     COMMAND ${SLUNGLOAD_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/test_campaign_taut.sh
             $<TARGET_FILE:campaign> ${CMAKE_CURRENT_BINARY_DIR}/campaign_replay_taut)
   set_tests_properties(campaign_replay_taut PROPERTIES TIMEOUT 600 LABELS apps)
-  # The feedback's tension guard (off by default) on seed 2's run 54 with 8 ms latency and
-  # the observer told no rotor lag (test_campaign_guard.sh): two 3-s replays, with and without
-  # the guard.
+  # The feedback's tension guard on seed 2's run 54 (the observer told no rotor lag) and seed
+  # 7's run 66 (the default MPC) with 8 ms latency (test_campaign_guard.sh): four 3-s replays,
+  # with and without the guard.
   add_test(NAME campaign_replay_guard
     COMMAND ${SLUNGLOAD_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/test_campaign_guard.sh
             $<TARGET_FILE:campaign> ${CMAKE_CURRENT_BINARY_DIR}/campaign_replay_guard)
   set_tests_properties(campaign_replay_guard PROPERTIES TIMEOUT 300 LABELS apps)
   # The observer told a 20 ms rotor lag (the default) on seed 2's run 54 and seed 5's run 56
-  # with 8 ms latency (test_campaign_rotor_lag.sh): four 3-s replays, told 20 ms and told none.
+  # with 8 ms latency, the guard off (test_campaign_rotor_lag.sh): four 3-s replays, told
+  # 20 ms and told none.
   add_test(NAME campaign_replay_rotor_lag
     COMMAND ${SLUNGLOAD_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/test_campaign_rotor_lag.sh
             $<TARGET_FILE:campaign> ${CMAKE_CURRENT_BINARY_DIR}/campaign_replay_rotor_lag)

@@ -1,33 +1,37 @@
 #!/usr/bin/env bash
 # The MPC's rope-tension guard (MpcOptions::tension_guard, `[constraints] guard_tension`,
-# control/tension_guard.hpp) on a recorded case: run 54 of the seed-2 figure-eight campaign
-# (every perturbation) with the 8 ms compute latency, the case that showed the guard at work on
-# its tuning seeds (1 and 2; it is off by default: on the held-out seed 5 it did not help,
-# docs/constraints.md). Without the guard (the default) its rope goes slack at 1.67 s; with it
-# at 0.2 N (configs/latency_8ms_guard.toml) the flight's first 3 s complete taut with the
-# lowest tension above a quarter of the guard's floor, and the guard has acted. Both
-# directions are checked, so a guard that stopped working, or a case that stopped needing it,
-# fails this test. Both flights run the observer told no rotor lag (the default until
-# 2026-12-21, when the guard was measured): with the 20 ms it assumes since, run 54 stays taut
-# without the guard (test_campaign_rotor_lag.sh).
+# control/tension_guard.hpp; 0.2 N, on by default since 2026-12-21) on two recorded cases of
+# the figure-eight campaign (every perturbation) with the 8 ms compute latency:
+#  * run 54 of seed 2 with the observer told no rotor lag (the MPC the guard was first
+#    measured on, configs/latency_8ms_guard.toml against configs/latency_8ms_lag0.toml):
+#    without the guard its rope goes slack at 1.67 s;
+#  * run 66 of seed 7 with the default MPC (the observer told 20 ms,
+#    configs/latency_8ms_taut.toml): without the guard its rope goes slack at 0.069 s, a start
+#    0.34 m off whose plans cannot meet the floor within the latency.
+# With the guard each flight's first 3 s complete taut, with the lowest tension above a
+# quarter of the guard's floor, and the guard has acted. Both directions are checked, so a
+# guard that stopped working, or a case that stopped needing it, fails this test.
 # Usage: test_campaign_guard.sh <campaign binary> <work dir>
 set -euo pipefail
 test_name=test_campaign_guard bin="$1" work="$2"
 . "$(dirname "${BASH_SOURCE[0]}")/support/replay.sh"
-seed=7005202896982378657
-printf '[mpc]\nlatency = 0.008\ndisturbance_rotor_time_constant = 0.0\n[constraints]\nguard_tension = 0.2\n' > on.toml
-printf '[mpc]\nlatency = 0.008\ndisturbance_rotor_time_constant = 0.0\n' > off.toml
-on=$(replay "$seed" on on.toml)
-off=$(replay "$seed" off off.toml)
-echo "with the guard:    $on"
-echo "without the guard: $off"
-case "$on" in *"rope slack"*|*"singular"*|"") fail "with the guard: $on" ;; esac
-case "$off" in *"rope slack"*) ;; *) fail "without the guard the rope did not go slack: $off" ;; esac
-python3 - <<'PY' || fail "the guard's counts or tensions are wrong"
-import json
-on = json.load(open("on/replay.json"))["flights"]["mpc"]
-off = json.load(open("off/replay.json"))["flights"]["mpc"]
-print("lowest tension with / without the guard: %.3f / %.4f N; guarded calls %d / %d"
+printf '[mpc]\nlatency = 0.008\ndisturbance_rotor_time_constant = 0.0\n[constraints]\nguard_tension = 0.2\n' > lag0_on.toml
+printf '[mpc]\nlatency = 0.008\ndisturbance_rotor_time_constant = 0.0\n[constraints]\nguard_tension = 0.0\n' > lag0_off.toml
+printf '[mpc]\nlatency = 0.008\n' > default_on.toml
+printf '[mpc]\nlatency = 0.008\n[constraints]\nguard_tension = 0.0\n' > default_off.toml
+for case in "54:7005202896982378657:lag0" "66:265041479109949894:default"; do
+  IFS=: read -r run seed mpc <<<"$case"
+  on=$(replay "$seed" "run${run}_on" "${mpc}_on.toml")
+  off=$(replay "$seed" "run${run}_off" "${mpc}_off.toml")
+  echo "run $run ($mpc), with the guard:    $on"
+  echo "run $run ($mpc), without the guard: $off"
+  case "$on" in *"rope slack"*|*"singular"*|"") fail "run $run with the guard: $on" ;; esac
+  case "$off" in *"rope slack"*) ;; *) fail "run $run without the guard did not go slack: $off" ;; esac
+  python3 - "run${run}_on/replay.json" "run${run}_off/replay.json" <<'PY' || fail "run $run: the guard's counts or tensions are wrong"
+import json, sys
+on = json.load(open(sys.argv[1]))["flights"]["mpc"]
+off = json.load(open(sys.argv[2]))["flights"]["mpc"]
+print("   lowest tension with / without the guard: %.3f / %.4f N; guarded calls %d / %d"
       % (on["min_tension_n"], off["min_tension_n"], on["tension_guard_calls"],
          off["tension_guard_calls"]))
 assert on["status"] == "completed" and on["t_end_s"] >= 3.0 - 1e-9, on
@@ -35,4 +39,5 @@ assert on["min_tension_n"] >= 0.05, on["min_tension_n"]
 assert on["tension_guard_calls"] > 0, on
 assert off["tension_guard_calls"] == 0, off
 PY
+done
 echo "guard ok"

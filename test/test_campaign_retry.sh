@@ -13,16 +13,16 @@
 # Both flights run one iteration a replan (`[mpc] constraint_extra_iterations = 0`, the MPC
 # the retry was chosen on): with the default extra iteration on a violated plan, run 112's
 # replans no longer go non-finite, with or without the retry (test_campaign_taut.sh covers
-# that MPC). Both also run the observer told no rotor lag (the default until 2026-12-21): with
-# the 20 ms it assumes since, run 112 flies without the retry too (test_campaign_rotor_lag.sh
-# covers that MPC).
+# that MPC). Both also run the observer told no rotor lag and the tension guard off (the
+# defaults until 2026-12-21): with the 20 ms lag the observer assumes since, run 112 flies
+# without the retry too (test_campaign_rotor_lag.sh and test_campaign_guard.sh cover that MPC).
 # Usage: test_campaign_retry.sh <campaign binary> <work dir>
 set -euo pipefail
 test_name=test_campaign_retry bin="$1" work="$2"
 . "$(dirname "${BASH_SOURCE[0]}")/support/replay.sh"
 seed=3927115505607289685
-printf '[mpc]\nconstraint_extra_iterations = 0\ndisturbance_rotor_time_constant = 0.0\n' > on.toml
-printf '[mpc]\nconstraint_extra_iterations = 0\ndisturbance_rotor_time_constant = 0.0\nretry_warm_start = false\n' > off.toml
+printf '[mpc]\nconstraint_extra_iterations = 0\ndisturbance_rotor_time_constant = 0.0\n[constraints]\nguard_tension = 0.0\n' > on.toml
+printf '[mpc]\nconstraint_extra_iterations = 0\ndisturbance_rotor_time_constant = 0.0\nretry_warm_start = false\n[constraints]\nguard_tension = 0.0\n' > off.toml
 on=$(replay "$seed" on on.toml)
 off=$(replay "$seed" off off.toml)
 echo "with the retry:    $on"

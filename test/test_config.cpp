@@ -369,8 +369,12 @@ TEST(ConfigConstraints, AreReadAndBadValuesNameTheKey) {
         load_error(std::string("[constraints]\nmin_payload_altitude = ") + v + "\n");
     EXPECT_TRUE(contains(e, "constraints.min_payload_altitude:")) << v << ": " << e;
   }
-  // the MPC's tension guard: off unless set
-  EXPECT_EQ(slungload::io::parse_config("").constraints.guard_tension, 0.0);
+  // the MPC's tension guard: MpcOptions' floor unless set, 0 switches it off
+  EXPECT_EQ(slungload::io::parse_config("").constraints.guard_tension,
+            slungload::MpcOptions{}.tension_guard);
+  EXPECT_EQ(slungload::io::parse_config("[constraints]\nguard_tension = 0.0\n")
+                .constraints.guard_tension,
+            0.0);
   EXPECT_EQ(slungload::io::parse_config("[constraints]\nguard_tension = 0.2\n")
                 .constraints.guard_tension,
             0.2);

@@ -118,10 +118,9 @@ struct ConstraintSettings {
   /// [deg] largest |beta| of either rope, in (0, 90); 0: off
   double max_rope_beta_deg = 0.0;
   /// [N] the MPC's rope-tension guard at every feedback call (tension_guard.hpp,
-  /// MpcOptions::tension_guard), in [0, 100]; 0: off, the default: on the held-out seed 5
-  /// with 8 ms latency 0.2 N (the better of 0.2 and 0.4 on the tuning seeds 1 and 2) did
-  /// not help (docs/constraints.md, "The tension guard"); configs/latency_8ms_guard.toml.
-  double guard_tension = 0.0;
+  /// MpcOptions::tension_guard), in [0, 100]; 0: off. 0.2 N, MpcOptions' default since
+  /// 2026-12-21 (docs/constraints.md, "The tension guard" and "The observer told the rotor lag").
+  double guard_tension = 0.2;
 };
 
 /// Which payload reference the experiment tracks.

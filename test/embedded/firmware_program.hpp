@@ -297,6 +297,9 @@ class Program {
     // MpcOptions::constraint_extra_iterations = 1): its worst case, two iterations a replan
     // (~8e6 instructions), does not fit the 6e6 budget of one replan period
     o.constraint_extra_iterations = 0;
+    // the host's other defaults hold: the observer told a 20 ms rotor lag and the tension
+    // guard at 0.2 N in every feedback call (one tension evaluation, ~3,900 instructions of
+    // the interrupt's 8,120; docs/embedded.md)
     return o;
   }
 

@@ -122,8 +122,11 @@ struct MpcOptions {
   double constraint_extra_violation = 0.05;
   /// [N] the rope-tension guard's floor (tension_guard.hpp; models with params()): every
   /// feedback call whose command leaves a rope's model tension at the measured state below
-  /// it raises that quadrotor's collective thrust to bring it there. 0: off.
-  double tension_guard = 0.0;
+  /// it raises that quadrotor's collective thrust to bring it there. 0: off. 0.2 N (half the
+  /// plans' floor) since 2026-12-21, with the observer told the rotor lag: on seeds 1, 2, 5
+  /// and 7 with 8 ms latency it removed the one slack failure left, at an equal success count
+  /// (0 before: with the observer told no lag it did not help on seed 5). README "Taut ropes".
+  double tension_guard = 0.2;
 };
 
 namespace detail {
