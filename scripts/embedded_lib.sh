@@ -4,6 +4,7 @@
 # semihosting, -icount shift=0 so instruction counts are exact), find forbidden symbols (heap,
 # operator new/delete, exceptions) in the link, and measure the section sizes.
 #   EMB_BUILD_DIR=...  build directory (default build/embedded)
+#   EMB_CMAKE_ARGS=... extra configure arguments, e.g. -DSLUNGLOAD_FW_CONSTRAINTS=OFF
 #   EMB_JOBS=N         parallel build jobs (default 1)
 #   EMB_TIMEOUT=S      QEMU timeout in seconds (default 600)
 # The functions return non-zero on failure and leave the caller's shell options alone.
@@ -39,9 +40,10 @@ emb_require_tools() {
 
 # emb_configure: cmake configure of test/embedded with the ARM toolchain file.
 emb_configure() {
+  # shellcheck disable=SC2086  # EMB_CMAKE_ARGS: words on purpose
   cmake -S "$EMB_ROOT/test/embedded" -B "$EMB_BUILD_DIR" \
     -DCMAKE_TOOLCHAIN_FILE="$EMB_ROOT/cmake/arm-none-eabi.cmake" \
-    -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
+    -G Ninja -DCMAKE_BUILD_TYPE=Release ${EMB_CMAKE_ARGS:-} >/dev/null
 }
 
 # emb_build: builds the firmware; prints the linker's memory usage. Sets EMB_BUILD_SECONDS.

@@ -58,6 +58,13 @@ set(SLUNGLOAD_FW_KNOT_MS 40 CACHE STRING "MPC knot period of the firmware [ms]")
 # the graded grid: the first FINE_KNOTS knots of KNOT_MS, the rest of COARSE_MS (0: uniform)
 set(SLUNGLOAD_FW_FINE_KNOTS 15 CACHE STRING "MPC knots of the firmware's fine period (0: uniform)")
 set(SLUNGLOAD_FW_COARSE_MS 80 CACHE STRING "MPC coarse knot period of the firmware [ms]")
+option(SLUNGLOAD_FW_CONSTRAINTS
+  "the plans' rope-tension floor and the feedback's tension guard (OFF: only to measure their cost)" ON)
+if(SLUNGLOAD_FW_CONSTRAINTS)
+  set(_fw_constraints 1)
+else()
+  set(_fw_constraints 0)
+endif()
 
 # slungload_firmware_target(<name> <scalar>): the firmware program in that scalar.
 function(slungload_firmware_target name scalar)
@@ -97,7 +104,8 @@ function(slungload_firmware_target name scalar)
   target_link_libraries(${name} PRIVATE -Wl,--start-group m c gcc -Wl,--end-group)
   target_compile_definitions(${name} PRIVATE SLUNGLOAD_FW_SCALAR=${scalar}
     SLUNGLOAD_FW_HORIZON=${SLUNGLOAD_FW_HORIZON} SLUNGLOAD_FW_KNOT_MS=${SLUNGLOAD_FW_KNOT_MS}
-    SLUNGLOAD_FW_FINE_KNOTS=${SLUNGLOAD_FW_FINE_KNOTS} SLUNGLOAD_FW_COARSE_MS=${SLUNGLOAD_FW_COARSE_MS})
+    SLUNGLOAD_FW_FINE_KNOTS=${SLUNGLOAD_FW_FINE_KNOTS} SLUNGLOAD_FW_COARSE_MS=${SLUNGLOAD_FW_COARSE_MS}
+    SLUNGLOAD_FW_CONSTRAINTS=${_fw_constraints})
 endfunction()
 
 # The firmware (float: its sizes are the report's) and the same program in double (the

@@ -45,6 +45,12 @@
 #ifndef SLUNGLOAD_FW_COARSE_MS
 #define SLUNGLOAD_FW_COARSE_MS 80
 #endif
+// 1: the host's constraints (the plans' rope-tension floor and the feedback's tension guard),
+// the firmware; 0: neither, only to measure what they cost (scripts/embedded.sh with
+// EMB_CMAKE_ARGS=-DSLUNGLOAD_FW_CONSTRAINTS=OFF, docs/embedded.md)
+#ifndef SLUNGLOAD_FW_CONSTRAINTS
+#define SLUNGLOAD_FW_CONSTRAINTS 1
+#endif
 
 namespace slungload::firmware {
 
@@ -135,7 +141,8 @@ class Program {
           fallback_.set_measurement_check(slung_load_measurement_check<S>());
     mpc_.set_fallback(&fallback_);
     // the rope-tension floor of the host's MPC ([constraints] min_tension, the same default)
-    ok_ = ok_ && add_slung_load_constraints(mpc_.solver(), SlungLoadConstraintSpec{});
+    if (SLUNGLOAD_FW_CONSTRAINTS)
+      ok_ = ok_ && add_slung_load_constraints(mpc_.solver(), SlungLoadConstraintSpec{});
   }
 
   Program(const Program&) = delete;  // the MPC points at this object's references
@@ -300,6 +307,7 @@ class Program {
     // the host's other defaults hold: the observer told a 20 ms rotor lag and the tension
     // guard at 0.2 N in every feedback call (one tension evaluation, ~3,900 instructions of
     // the interrupt's 8,120; docs/embedded.md)
+    if (!SLUNGLOAD_FW_CONSTRAINTS) o.tension_guard = 0.0;
     return o;
   }
 
