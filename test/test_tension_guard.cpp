@@ -215,6 +215,36 @@ TEST(TensionGuard, TheMpcGuardsEveryCommandAndCountsTheCalls) {
   }
 }
 
+/// The slung-load model's step and linearisation without its params(): a model of the
+/// contract that has no ropes the guard could read.
+struct ModelWithoutParams {
+  static constexpr int kStates = SlungLoadDiscrete::kStates;
+  static constexpr int kInputs = SlungLoadDiscrete::kInputs;
+  using StateVec = SlungLoadDiscrete::StateVec;
+  using InputVec = SlungLoadDiscrete::InputVec;
+  using StateMat = SlungLoadDiscrete::StateMat;
+  using InputMat = SlungLoadDiscrete::InputMat;
+  SlungLoadDiscrete m;
+  double dt() const { return m.dt(); }
+  void step(const StateVec& x, const InputVec& u, StateVec& xn) const { m.step(x, u, xn); }
+  void linearize(const StateVec& x, const InputVec& u, StateVec& xn, StateMat& A,
+                 InputMat& B) const {
+    m.linearize(x, u, xn, A, B);
+  }
+};
+
+TEST(TensionGuard, TheDefaultOptionsStayValidForAModelWithoutRopes) {
+  static_assert(!detail::HasParams<ModelWithoutParams>::value, "the premise");
+  const test::MpcFixture f;
+  MpcOptions o;
+  o.horizon = 10;
+  ASSERT_GT(o.tension_guard, 0.0);  // the default guards the ropes of a model that has them
+  const Mpc<ModelWithoutParams> mpc(ModelWithoutParams{f.knot_model}, o);
+  EXPECT_TRUE(mpc.valid());
+  o.tension_guard = -0.1;  // a floor that is not a force is still refused
+  EXPECT_FALSE(Mpc<ModelWithoutParams>(ModelWithoutParams{f.knot_model}, o).valid());
+}
+
 TEST(TensionGuard, TheMpcRefusesAFloorThatIsNotAForce) {
   const test::MpcFixture f;
   for (double bad : {-0.1, std::nan(""), std::numeric_limits<double>::infinity()}) {

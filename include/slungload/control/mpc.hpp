@@ -88,7 +88,8 @@
 // constraint still violated (kConstraintsViolated) is flown as a plan at its iteration limit
 // is. stats() keeps the largest violation and each constraint's largest c over the plans
 // flown.
-// Tension guard (MpcOptions::tension_guard = T_g > 0; models with params()): the last stage
+// Tension guard (MpcOptions::tension_guard = T_g > 0; models with params(), ignored for
+// others): the last stage
 // of every command of a usable measurement (the plan's law, a stale plan's, the fallback
 // LQR's): when the command leaves a rope's model tension at the measured state below T_g,
 // tension_guard.hpp raises that quadrotor's collective thrust, its torques unchanged, until
@@ -185,11 +186,11 @@ class Mpc {
              (options.execution == MpcExecution::kInline ||
               options.execution == MpcExecution::kExternal);
     valid_ = valid_ && std::isfinite(options.tension_guard) && options.tension_guard >= 0.0;
-    if constexpr (detail::HasParams<Model>::value) {
+    // a model without params() has no ropes to guard: the floor is ignored there (as
+    // estimate_disturbance is for a model without external forces), so that the default
+    // options stay valid for every model
+    if constexpr (detail::HasParams<Model>::value)
       guard_ = Guard(model.params(), options.tension_guard);
-    } else {
-      valid_ = valid_ && options.tension_guard == 0.0;
-    }
     for (int i = 0; i < 3; ++i) ex_.plans.slot(i).assign(replanner_.solver().horizon());
     const double every = options.replan_period / options.control_dt;  // range-checked
     replan_every_ =

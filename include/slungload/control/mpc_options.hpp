@@ -120,7 +120,8 @@ struct MpcOptions {
   /// "Taut ropes").
   int constraint_extra_iterations = 1;
   double constraint_extra_violation = 0.05;
-  /// [N] the rope-tension guard's floor (tension_guard.hpp; models with params()): every
+  /// [N] the rope-tension guard's floor (tension_guard.hpp; models with params(), ignored for
+  /// other models, which have no ropes, so that the default stays valid for them): every
   /// feedback call whose command leaves a rope's model tension at the measured state below
   /// it raises that quadrotor's collective thrust to bring it there. 0: off. 0.2 N (half the
   /// plans' floor) since 2026-12-21, with the observer told the rotor lag: on seeds 1, 2, 5
