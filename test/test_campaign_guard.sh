@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The MPC's rope-tension guard (MpcOptions::tension_guard, `[constraints] guard_tension`,
-# control/tension_guard.hpp; 0.2 N, on by default since 2026-12-21) on two recorded cases of
+# control/tension_guard.hpp; on by default since 2026-12-21, 0.2 N at first, 0.3 N since) on two recorded cases of
 # the figure-eight campaign (every perturbation) with the 8 ms compute latency:
 #  * run 54 of seed 2 with the observer told no rotor lag (the MPC the guard was first
 #    measured on, configs/latency_8ms_guard.toml against configs/latency_8ms_lag0.toml):

@@ -118,9 +118,10 @@ struct ConstraintSettings {
   /// [deg] largest |beta| of either rope, in (0, 90); 0: off
   double max_rope_beta_deg = 0.0;
   /// [N] the MPC's rope-tension guard at every feedback call (tension_guard.hpp,
-  /// MpcOptions::tension_guard), in [0, 100]; 0: off. 0.2 N, MpcOptions' default since
-  /// 2026-12-21 (docs/constraints.md, "The tension guard" and "The observer told the rotor lag").
-  double guard_tension = 0.2;
+  /// MpcOptions::tension_guard), in [0, 100]; 0: off. MpcOptions' default: on since
+  /// 2026-12-21, at 0.2 N first, 0.3 N since (docs/constraints.md, "The tension guard",
+  /// "The observer told the rotor lag" and "The guard at 0.3 N").
+  double guard_tension = 0.3;
 };
 
 /// Which payload reference the experiment tracks.

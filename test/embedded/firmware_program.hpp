@@ -305,7 +305,7 @@ class Program {
     // (~8e6 instructions), does not fit the 6e6 budget of one replan period
     o.constraint_extra_iterations = 0;
     // the host's other defaults hold: the observer told a 20 ms rotor lag and the tension
-    // guard at 0.2 N in every feedback call (one tension evaluation, ~3,900 instructions of
+    // guard at 0.3 N in every feedback call (one tension evaluation, ~3,900 instructions of
     // the interrupt's 8,120; docs/embedded.md)
     if (!SLUNGLOAD_FW_CONSTRAINTS) o.tension_guard = 0.0;
     return o;

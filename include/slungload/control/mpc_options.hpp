@@ -123,11 +123,12 @@ struct MpcOptions {
   /// [N] the rope-tension guard's floor (tension_guard.hpp; models with params(), ignored for
   /// other models, which have no ropes, so that the default stays valid for them): every
   /// feedback call whose command leaves a rope's model tension at the measured state below
-  /// it raises that quadrotor's collective thrust to bring it there. 0: off. 0.2 N (half the
-  /// plans' floor) since 2026-12-21, with the observer told the rotor lag: on seeds 1, 2, 5
-  /// and 7 with 8 ms latency it removed the one slack failure left, at an equal success count
-  /// (0 before: with the observer told no lag it did not help on seed 5). README "Taut ropes".
-  double tension_guard = 0.2;
+  /// it raises that quadrotor's collective thrust to bring it there. 0: off. On since
+  /// 2026-12-21, with the observer told the rotor lag (0 before: with the observer told no
+  /// lag it did not help on seed 5); 0.2 N at first, then 0.3 N (three quarters of the plans'
+  /// floor), chosen on seeds 1, 2, 5 and 7 with 8 ms latency: 1193/1200 flights and a
+  /// lowest tension of 0.204 N, against 1194/1200 and 0.148 N at 0.2 N. README "Taut ropes".
+  double tension_guard = 0.3;
 };
 
 namespace detail {
