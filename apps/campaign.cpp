@@ -126,9 +126,41 @@ void parse_perturb(const std::string& spec, PerturbationRanges& r) {
   }
 }
 
+/// kOracleFields' names, comma-separated.
+std::string oracle_names() {
+  std::string names;
+  for (const OracleField& f : kOracleFields) names += std::string(names.empty() ? "" : ",") + f.name;
+  return names;
+}
+
+/// --oracle: "none", "all" or a comma list of kOracleFields' names; the MPC only.
+ModelOracle parse_oracle(const std::string& spec, const std::vector<ControllerKind>& controllers) {
+  ModelOracle o;
+  if (spec == "none") return o;
+  if (spec == "all") {
+    o = ModelOracle::all();
+  } else {
+    std::stringstream ss(spec);
+    std::string item;
+    while (std::getline(ss, item, ',')) {
+      bool found = false;
+      for (const OracleField& f : kOracleFields)
+        if (item == f.name) o.*f.flag = found = true;
+      if (!found)
+        throw io::ConfigError("--oracle: unknown parameter '" + item + "' (use none, all, or " +
+                              oracle_names() + ")");
+    }
+  }
+  for (ControllerKind c : controllers)
+    if (c != ControllerKind::kMpc)
+      throw io::ConfigError(std::string("--oracle: the MPC only (the ") + to_string(c) +
+                            "'s model is set up once, before the runs): add --controllers mpc");
+  return o;
+}
+
 struct Cli {
   std::string controllers = "lqr,ilqr,mpc", reference = "figure8", out = "results/campaign";
-  std::string config, shard = "1/1", perturb = "all";
+  std::string config, shard = "1/1", perturb = "all", oracle = "none";
   int runs = 200, jobs = 0;
   std::uint64_t seed = 1, run_seed = 0;
   double duration = -1.0, rms_bound = -1.0;
@@ -151,6 +183,11 @@ void add_campaign_options(CLI::App& a, Cli& c) {
       ->check(CLI::PositiveNumber);
   a.add_option("--perturb", c.perturb,
                "all, none, or a comma list of model,wind,noise,delay,lag,offset")
+      ->capture_default_str();
+  a.add_option("--oracle", c.oracle,
+               "a diagnostic, not a controller: the MPC's model is told each run's drawn "
+               "values of these parameters (none, all, or a comma list of " +
+                   oracle_names() + "); the MPC only")
       ->capture_default_str();
   a.add_option("--out", c.out, "output directory")->capture_default_str();
   a.add_flag("--quiet", c.quiet, "no progress lines");
@@ -184,6 +221,7 @@ Campaign make_campaign(const Cli& c, int runs, int shard, int num_shards) {
   o.reference = c.reference;
   o.rms_bound_m = c.rms_bound > 0.0 ? c.rms_bound : default_rms_bound(c.reference);
   parse_perturb(c.perturb, o.ranges);
+  o.oracle = parse_oracle(c.oracle, o.controllers);
   o.shard = shard;
   o.num_shards = num_shards;
   std::function<void(const std::string&)> log;

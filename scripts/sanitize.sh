@@ -27,7 +27,7 @@
 # reference_envelope, which no test runs, not built (apps/CMakeLists.txt), and
 # Mpc.NoAllocationOver100000ControlSteps 20,000 steps (205 s for 100,000), and
 # spiral_sim_determinism 1-s flights instead of 2 s (SLUNGLOAD_DETERMINISM_SECONDS; 2 s took
-# 150 s). Four long gtest flights are not run here (the -E list `long` below; 90-115 s each
+# 150 s). Four long gtest flights and a long replay are not run here (the -E list `long` below; 90-115 s each
 # under the sanitizers, a third of the stage's test time): each repeats, for longer, code that
 # shorter cases run here: OffsetFree.EstimationRemovesTheSteadyHoverOffsetUnderConstantWind
 # (the estimator: OffsetFree.ANonFiniteMeasurementDoesNotPoisonTheEstimate and the campaign's
@@ -36,8 +36,10 @@
 # IlqrWarmStart.ConvergesFromTheLqrRolloutAfterALargeOffset (the slung-load iLQR from an
 # offset: test_ilqr_spiral's other cases, test_ilqr_constraints) and
 # KnotGrid.TheGradedMpcTracksAsTheUniformOneOfTheSameLookAhead (three 4 s MPC flights, 94 s:
-# the graded MPC's code runs here in KnotGrid.TheGradedMpcFliesAndReplansEveryPeriod).
-# scripts/test.sh runs them.
+# the graded MPC's code runs here in KnotGrid.TheGradedMpcFliesAndReplansEveryPeriod), and
+# one long replay, campaign_replay_oracle (two 11-s flights; its told_params runs here in
+# Perturbation.TheOracleTellsExactlyTheParametersItNames and its campaign plumbing in every
+# other replay). scripts/test.sh runs them.
 # The Cortex-M7 tests (embedded_firmware, embedded_target_vs_host: arm-none-eabi-gcc and QEMU,
 # no host code of this build involved) are not registered here (test_embedded is in the
 # subset left out); the -E below keeps them out should they ever be. They run in test.sh.
@@ -83,6 +85,7 @@ long='OffsetFree\.EstimationRemovesTheSteadyHoverOffsetUnderConstantWind'
 long+='|Mpc\.TheQuasiStaticReferenceTracksTheFigureEightCloserThanTheTrimReference'
 long+='|IlqrWarmStart\.ConvergesFromTheLqrRolloutAfterALargeOffset'
 long+='|KnotGrid\.TheGradedMpcTracksAsTheUniformOneOfTheSameLookAhead'
+long+='|campaign_replay_oracle'
 ctest --test-dir "$build" --output-on-failure -j "$jobs" \
   -E "^(embedded_firmware|embedded_target_vs_host|$long)\$"
 t2=$(date +%s)

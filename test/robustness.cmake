@@ -59,4 +59,10 @@ if(TARGET campaign AND SLUNGLOAD_BASH AND NOT SLUNGLOAD_SANITIZER_SUBSET)
     COMMAND ${SLUNGLOAD_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/test_campaign_rotor_lag.sh
             $<TARGET_FILE:campaign> ${CMAKE_CURRENT_BINARY_DIR}/campaign_replay_rotor_lag)
   set_tests_properties(campaign_replay_rotor_lag PROPERTIES TIMEOUT 300 LABELS apps)
+  # the campaign's model oracle (--oracle) on seed 7's run 143, told and not told
+  # (test_campaign_oracle.sh): two 11-s replays.
+  add_test(NAME campaign_replay_oracle
+    COMMAND ${SLUNGLOAD_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/test_campaign_oracle.sh
+            $<TARGET_FILE:campaign> ${CMAKE_CURRENT_BINARY_DIR}/campaign_replay_oracle)
+  set_tests_properties(campaign_replay_oracle PROPERTIES TIMEOUT 300 LABELS apps)
 endif()

@@ -123,5 +123,7 @@ expect_usage "--controllers" --controllers lqr,pid --runs 2
 expect_usage "--controllers" --controllers mpc,mpc --runs 2
 expect_usage "--perturb" --perturb wind,hail --runs 2
 expect_usage "--runs" --runs 0
+expect_usage "--oracle" --oracle payload_mass,mass --controllers mpc --runs 2
+expect_usage "--oracle" --oracle k_thrust --runs 2
 expect_usage "reference" --reference no_such_file.csv --runs 2
 echo "campaign_cli: all checks passed"

@@ -309,6 +309,38 @@ TEST(Perturbation, GroupsSwitchOffIndependently) {
   EXPECT_DOUBLE_EQ(pa.k_moment, p.k_moment * a.k_moment_factor);
 }
 
+// The model oracle (the campaign's --oracle): each flag tells exactly its parameter's draw,
+// the others stay nominal; none is the nominal model, all the plant's.
+TEST(Perturbation, TheOracleTellsExactlyTheParametersItNames) {
+  const RunDraw a = draw_run(99, PerturbationRanges{});
+  ASSERT_NE(a.payload_mass_factor, 1.0);
+  ASSERT_NE(a.k_thrust_factor, 1.0);
+  const Params p;
+  const Params none = told_params(p, a, ModelOracle{});
+  EXPECT_EQ(none.payload_mass, p.payload_mass);
+  EXPECT_EQ(none.k_thrust, p.k_thrust);
+  EXPECT_EQ(none.quad[0].rope_length, p.quad[0].rope_length);
+  ModelOracle two;
+  two.payload_mass = two.k_thrust = true;
+  const Params t = told_params(p, a, two);
+  EXPECT_DOUBLE_EQ(t.payload_mass, p.payload_mass * a.payload_mass_factor);
+  EXPECT_DOUBLE_EQ(t.k_thrust, p.k_thrust * a.k_thrust_factor);
+  EXPECT_EQ(t.k_moment, p.k_moment);
+  for (int k = 0; k < kNumQuads; ++k) {
+    EXPECT_EQ(t.quad[k].mass, p.quad[k].mass);
+    EXPECT_EQ(t.quad[k].rope_length, p.quad[k].rope_length);
+    EXPECT_EQ(t.quad[k].inertia[0], p.quad[k].inertia[0]);
+  }
+  EXPECT_FALSE(ModelOracle{}.any());
+  EXPECT_TRUE(two.any());
+  const Params all = told_params(p, a, ModelOracle::all());
+  const Params plant = perturbed_params(p, a);
+  EXPECT_EQ(all.payload_mass, plant.payload_mass);
+  EXPECT_EQ(all.quad[1].inertia[2], plant.quad[1].inertia[2]);
+  EXPECT_EQ(all.quad[1].rope_length, plant.quad[1].rope_length);
+  EXPECT_EQ(all.k_moment, plant.k_moment);
+}
+
 // Hold, then follow: the start held at rest, then the inner reference shifted by the hold.
 TEST(HoldThenReference, HoldsTheStartThenFollows) {
   const FigureEightReference fig(FigureEightSpec{}, Eigen::Vector3d(0, 0, 1));

@@ -302,7 +302,11 @@ RunRecord Campaign::fly_seed(int run, std::uint64_t seed, ControllerKind kind,
         break;
       }
       case ControllerKind::kMpc: {
-        const auto owner = make_mpc(cfg_, trim_, *reference_);
+        // --oracle: the MPC's model told the run's drawn parameters (the trim, and so the
+        // reference's hover input, stays the nominal one)
+        io::ExperimentConfig told = cfg_;
+        told.params = told_params(cfg_.params, d, opt_.oracle);
+        const auto owner = make_mpc(told, trim_, *reference_);
         SlungLoadMpc* const mpc = &owner->mpc();
         FailureCountingMpc counted{mpc, {}};
         SensorNoiseDelay<FailureCountingMpc> c(counted, trim_.u, d.noise, d.delay_steps, noise_seed);
@@ -431,6 +435,9 @@ PerturbationRanges ranges_from_manifest(const nlohmann::json& manifest) {
 nlohmann::json Campaign::manifest() const {
   nlohmann::json ctrl = nlohmann::json::array();
   for (ControllerKind c : opt_.controllers) ctrl.push_back(to_string(c));
+  nlohmann::json oracle = nlohmann::json::array();
+  for (const OracleField& f : kOracleFields)
+    if (opt_.oracle.*f.flag) oracle.push_back(f.name);
   return {{"format", "slungload-campaign-1"},
           {"seed", opt_.seed},
           {"runs", opt_.runs},
@@ -440,6 +447,8 @@ nlohmann::json Campaign::manifest() const {
           {"dt_s", cfg_.dt},
           {"rms_bound_m", opt_.rms_bound_m},
           {"ranges", ranges_to_json(opt_.ranges)},
+          // the parameters the MPC's model was told (--oracle): [] for every real campaign
+          {"oracle", oracle},
           {"config", io::to_json(cfg_)},
           {"shard", std::to_string(opt_.shard) + "/" + std::to_string(opt_.num_shards)},
           // the offline iLQR plan that every ilqr run flies (ilqr_plan_accepted: converged,

@@ -40,6 +40,16 @@ const char* to_string(ControllerKind c);
 /// "lqr", "ilqr", "mpc"; false for anything else.
 bool parse_controller(const std::string& name, ControllerKind& c);
 
+/// The names of ModelOracle's flags (--oracle, the manifest's "oracle"), in one place.
+struct OracleField {
+  const char* name;
+  bool ModelOracle::*flag;
+};
+inline constexpr OracleField kOracleFields[] = {
+    {"payload_mass", &ModelOracle::payload_mass}, {"rope_length", &ModelOracle::rope_length},
+    {"quad_mass", &ModelOracle::quad_mass},       {"quad_inertia", &ModelOracle::quad_inertia},
+    {"k_thrust", &ModelOracle::k_thrust},         {"k_moment", &ModelOracle::k_moment}};
+
 struct CampaignOptions {
   std::vector<ControllerKind> controllers{ControllerKind::kLqr, ControllerKind::kIlqr,
                                           ControllerKind::kMpc};
@@ -48,6 +58,10 @@ struct CampaignOptions {
   std::string reference = "figure8";  ///< as recorded in the manifest (spiral, figure8, FILE)
   double rms_bound_m = 0.0;           ///< success bound on the payload rms error [m], > 0
   PerturbationRanges ranges{};
+  /// The MPC's model is told these drawn parameters of each run (--oracle; none by default):
+  /// a diagnostic, what a perfect estimate of them would give. The MPC only: the LQR's gains
+  /// and the iLQR's plan are computed once, before the runs.
+  ModelOracle oracle{};
   int shard = 1;                      ///< K of --shard K/N (1-based)
   int num_shards = 1;                 ///< N
 };

@@ -194,18 +194,41 @@ inline RunDraw draw_run(std::uint64_t seed, const PerturbationRanges& r) {
   return d;
 }
 
+/// Which of a run's drawn model errors a controller's model is told (ModelOracle: a
+/// diagnostic of the campaign, the bound a perfect estimate of those parameters would give;
+/// no controller can know them).
+struct ModelOracle {
+  bool payload_mass = false;
+  bool rope_length = false;  ///< both ropes
+  bool quad_mass = false;    ///< both quadrotors
+  bool quad_inertia = false;
+  bool k_thrust = false;
+  bool k_moment = false;
+  static ModelOracle all() { return {true, true, true, true, true, true}; }
+  bool any() const {
+    return payload_mass || rope_length || quad_mass || quad_inertia || k_thrust || k_moment;
+  }
+};
+
+/// The nominal parameters with the draws of the parameters `told` scaled in: the model a
+/// controller told them has (the others stay nominal).
+inline Params told_params(const Params& nominal, const RunDraw& d, const ModelOracle& told) {
+  Params p = nominal;
+  if (told.payload_mass) p.payload_mass *= d.payload_mass_factor;
+  for (int k = 0; k < kNumQuads; ++k) {
+    if (told.rope_length) p.quad[k].rope_length *= d.rope_length_factor[k];
+    if (told.quad_mass) p.quad[k].mass *= d.quad_mass_factor[k];
+    if (told.quad_inertia)
+      for (double& i : p.quad[k].inertia) i *= d.quad_inertia_factor[k];
+  }
+  if (told.k_thrust) p.k_thrust *= d.k_thrust_factor;
+  if (told.k_moment) p.k_moment *= d.k_moment_factor;
+  return p;
+}
+
 /// The plant's parameters of a run: the nominal ones scaled by the draws.
 inline Params perturbed_params(const Params& nominal, const RunDraw& d) {
-  Params p = nominal;
-  p.payload_mass *= d.payload_mass_factor;
-  for (int k = 0; k < kNumQuads; ++k) {
-    p.quad[k].rope_length *= d.rope_length_factor[k];
-    p.quad[k].mass *= d.quad_mass_factor[k];
-    for (double& i : p.quad[k].inertia) i *= d.quad_inertia_factor[k];
-  }
-  p.k_thrust *= d.k_thrust_factor;
-  p.k_moment *= d.k_moment_factor;
-  return p;
+  return told_params(nominal, d, ModelOracle::all());
 }
 
 }  // namespace slungload
