@@ -27,8 +27,9 @@
 # reference_envelope, which no test runs, not built (apps/CMakeLists.txt), and
 # Mpc.NoAllocationOver100000ControlSteps 20,000 steps (205 s for 100,000), and
 # spiral_sim_determinism 1-s flights instead of 2 s (SLUNGLOAD_DETERMINISM_SECONDS; 2 s took
-# 150 s). Four long gtest flights and a long replay are not run here (the -E list `long` below; 90-115 s each
-# under the sanitizers, a third of the stage's test time): each repeats, for longer, code that
+# 150 s). Four long gtest flights (90-115 s each under the sanitizers, a third of the stage's
+# test time) and one long replay are not run here (the -E list `long` below): each repeats,
+# for longer, code that
 # shorter cases run here: OffsetFree.EstimationRemovesTheSteadyHoverOffsetUnderConstantWind
 # (the estimator: OffsetFree.ANonFiniteMeasurementDoesNotPoisonTheEstimate and the campaign's
 # offset-free flights), Mpc.TheQuasiStaticReferenceTracksTheFigureEightCloserThanTheTrimReference

@@ -331,14 +331,18 @@ TEST(Perturbation, TheOracleTellsExactlyTheParametersItNames) {
     EXPECT_EQ(t.quad[k].rope_length, p.quad[k].rope_length);
     EXPECT_EQ(t.quad[k].inertia[0], p.quad[k].inertia[0]);
   }
-  EXPECT_FALSE(ModelOracle{}.any());
-  EXPECT_TRUE(two.any());
+  // all: every drawn factor scaled in (checked against the draws, not against
+  // perturbed_params, which is told_params(all) itself)
   const Params all = told_params(p, a, ModelOracle::all());
-  const Params plant = perturbed_params(p, a);
-  EXPECT_EQ(all.payload_mass, plant.payload_mass);
-  EXPECT_EQ(all.quad[1].inertia[2], plant.quad[1].inertia[2]);
-  EXPECT_EQ(all.quad[1].rope_length, plant.quad[1].rope_length);
-  EXPECT_EQ(all.k_moment, plant.k_moment);
+  EXPECT_DOUBLE_EQ(all.payload_mass, p.payload_mass * a.payload_mass_factor);
+  EXPECT_DOUBLE_EQ(all.k_thrust, p.k_thrust * a.k_thrust_factor);
+  EXPECT_DOUBLE_EQ(all.k_moment, p.k_moment * a.k_moment_factor);
+  for (int k = 0; k < kNumQuads; ++k) {
+    EXPECT_DOUBLE_EQ(all.quad[k].mass, p.quad[k].mass * a.quad_mass_factor[k]);
+    EXPECT_DOUBLE_EQ(all.quad[k].rope_length, p.quad[k].rope_length * a.rope_length_factor[k]);
+    for (std::size_t j = 0; j < 3; ++j)
+      EXPECT_DOUBLE_EQ(all.quad[k].inertia[j], p.quad[k].inertia[j] * a.quad_inertia_factor[k]);
+  }
 }
 
 // Hold, then follow: the start held at rest, then the inner reference shifted by the hold.

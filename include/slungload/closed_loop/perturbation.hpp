@@ -205,9 +205,6 @@ struct ModelOracle {
   bool k_thrust = false;
   bool k_moment = false;
   static ModelOracle all() { return {true, true, true, true, true, true}; }
-  bool any() const {
-    return payload_mass || rope_length || quad_mass || quad_inertia || k_thrust || k_moment;
-  }
 };
 
 /// The nominal parameters with the draws of the parameters `told` scaled in: the model a
