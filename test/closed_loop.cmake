@@ -18,6 +18,10 @@ if(SLUNGLOAD_SANITIZER_SUBSET)
   target_compile_definitions(test_mpc PRIVATE SLUNGLOAD_NOALLOC_STEPS=20000)
 endif()
 
+# the disturbance observer's payload-mass and thrust estimate, alone and in the MPC
+slungload_add_gtest(test_parameter_estimate HEAP_GUARD
+  SOURCES ${CMAKE_CURRENT_LIST_DIR}/test_parameter_estimate.cpp)
+
 # the rope-tension guard of the MPC's feedback (control/tension_guard.hpp)
 slungload_add_gtest(test_tension_guard HEAP_GUARD
   SOURCES ${CMAKE_CURRENT_LIST_DIR}/test_tension_guard.cpp)

@@ -15,8 +15,9 @@
 set -euo pipefail
 test_name=test_campaign_guard bin="$1" work="$2"
 . "$(dirname "${BASH_SOURCE[0]}")/support/replay.sh"
-printf '[mpc]\nlatency = 0.008\ndisturbance_rotor_time_constant = 0.0\n[constraints]\nguard_tension = 0.2\n' > lag0_on.toml
-printf '[mpc]\nlatency = 0.008\ndisturbance_rotor_time_constant = 0.0\n[constraints]\nguard_tension = 0.0\n' > lag0_off.toml
+# (the lag0 pair is the MPC of the day it was measured: no rotor lag told, no parameter estimate)
+printf '[mpc]\nlatency = 0.008\ndisturbance_rotor_time_constant = 0.0\nestimate_parameters = false\n[constraints]\nguard_tension = 0.2\n' > lag0_on.toml
+printf '[mpc]\nlatency = 0.008\ndisturbance_rotor_time_constant = 0.0\nestimate_parameters = false\n[constraints]\nguard_tension = 0.0\n' > lag0_off.toml
 printf '[mpc]\nlatency = 0.008\n' > default_on.toml
 printf '[mpc]\nlatency = 0.008\n[constraints]\nguard_tension = 0.0\n' > default_off.toml
 for case in "54:7005202896982378657:lag0" "66:265041479109949894:default"; do

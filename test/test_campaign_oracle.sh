@@ -8,21 +8,29 @@
 # told (--oracle none, the default) it fails as recorded. Both directions are checked, so an
 # oracle that stopped reaching the MPC's model, or a case that stopped needing it, fails this
 # test; so does a manifest that does not record what was told. (Seed 7 is a tuning seed.)
+# Those two fly the MPC of that day, without the parameter estimate ([mpc]
+# estimate_parameters = false). The third flight is the default MPC, which estimates the
+# payload mass and the thrust itself (disturbance_observer.hpp): not told, it must fly the
+# 11 s as the oracle does.
 # Usage: test_campaign_oracle.sh <campaign binary> <work dir>
 set -euo pipefail
 test_name=test_campaign_oracle bin="$1" work="$2"
 . "$(dirname "${BASH_SOURCE[0]}")/support/replay.sh"
-printf '[mpc]\nlatency = 0.008\n' > latency.toml
+printf '[mpc]\nlatency = 0.008\nestimate_parameters = false\n' > latency.toml
+printf '[mpc]\nlatency = 0.008\n' > estimating.toml
 fly() {
-  "$bin" replay --run-seed 9832140160121280055 --controllers mpc --config latency.toml \
+  "$bin" replay --run-seed 9832140160121280055 --controllers mpc --config "${3:-latency.toml}" \
     --duration 11 --oracle "$1" --quiet --out "$2" 2>&1 | grep 'campaign replay: mpc' || true
 }
 told=$(fly payload_mass,k_thrust told)
 untold=$(fly none untold)
+estimated=$(fly none estimated estimating.toml)
 echo "told the payload mass and k_thrust: $told"
 echo "not told:                           $untold"
+echo "not told, estimated (the default):  $estimated"
 case "$told" in *"mpc ok"*) ;; *) fail "told: $told" ;; esac
 case "$untold" in *"singular configuration"*) ;; *) fail "not told did not fail singular: $untold" ;; esac
+case "$estimated" in *"mpc ok"*) ;; *) fail "the estimate did not do what the oracle does: $estimated" ;; esac
 python3 - told/replay.json untold/replay.json <<'PY' || fail "the manifests' oracle is wrong"
 import json, sys
 t = json.load(open(sys.argv[1]))

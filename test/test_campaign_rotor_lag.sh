@@ -14,8 +14,9 @@
 set -euo pipefail
 test_name=test_campaign_rotor_lag bin="$1" work="$2"
 . "$(dirname "${BASH_SOURCE[0]}")/support/replay.sh"
-printf '[mpc]\nlatency = 0.008\n[constraints]\nguard_tension = 0.0\n' > lag20.toml
-printf '[mpc]\nlatency = 0.008\ndisturbance_rotor_time_constant = 0.0\n[constraints]\nguard_tension = 0.0\n' > lag0.toml
+# both without the guard and the parameter estimate (later than the lag; the MPC of that day)
+printf '[mpc]\nlatency = 0.008\nestimate_parameters = false\n[constraints]\nguard_tension = 0.0\n' > lag20.toml
+printf '[mpc]\nlatency = 0.008\ndisturbance_rotor_time_constant = 0.0\nestimate_parameters = false\n[constraints]\nguard_tension = 0.0\n' > lag0.toml
 for case in "54:7005202896982378657:rope slack" "56:1083181702100734893:singular configuration"; do
   IFS=: read -r run seed failure <<<"$case"
   on=$(replay "$seed" "run${run}_lag20" lag20.toml)

@@ -88,7 +88,9 @@ nlohmann::json to_json(const RunRecord& r) {
           {"max_command_step_rad_s", num(r.max_command_step_rad_s)},
           {"replans", r.replans},
           {"constraint_extra_replans", r.constraint_extra_replans},
-          {"tension_guard_calls", r.tension_guard_calls}};
+          {"tension_guard_calls", r.tension_guard_calls},
+          {"payload_mass_estimate", num(r.payload_mass_estimate)},
+          {"k_thrust_estimate", num(r.k_thrust_estimate)}};
 }
 
 RunRecord record_from_json(const nlohmann::json& j) {
@@ -132,6 +134,10 @@ RunRecord record_from_json(const nlohmann::json& j) {
     // absent before the tension guard (2026-12-21): 0
     if (j.contains("tension_guard_calls"))
       r.tension_guard_calls = j.at("tension_guard_calls").get<long>();
+    // absent before the parameter estimate (2026-12-22): NaN
+    if (j.contains("payload_mass_estimate"))
+      r.payload_mass_estimate = num_of(j.at("payload_mass_estimate"));
+    if (j.contains("k_thrust_estimate")) r.k_thrust_estimate = num_of(j.at("k_thrust_estimate"));
     return r;
   } catch (const nlohmann::json::exception& e) {
     throw std::runtime_error(std::string("malformed run record: ") + e.what());
@@ -328,6 +334,11 @@ RunRecord Campaign::fly_seed(int run, std::uint64_t seed, ControllerKind kind,
         rec.replans = static_cast<long>(ms.replans);
         rec.constraint_extra_replans = static_cast<long>(ms.constraint_extra_replans);
         rec.tension_guard_calls = static_cast<long>(ms.tension_guard_calls);
+        if (cfg_.mpc.estimate_parameters) {
+          const ParameterFactors& f = mpc->disturbance_observer().parameter_factors();
+          rec.payload_mass_estimate = f.payload_mass;
+          rec.k_thrust_estimate = f.k_thrust;
+        }
         break;
       }
     }
@@ -573,7 +584,8 @@ std::string runs_csv(const nlohmann::json& manifest, const std::vector<RunRecord
         "gust_amplitude_m_s,noise_scale,delay_steps,rotor_tau_s,offset_position_m,"
         "offset_angle_max_deg,plan_max_constraint_violation,plan_min_tension_n,latency_mode,"
         "replan_latency_ms_median,replan_latency_ms_max,plan_age_ms_max,late_plans,"
-        "max_command_step_rad_s,replans,constraint_extra_replans,tension_guard_calls\n";
+        "max_command_step_rad_s,replans,constraint_extra_replans,tension_guard_calls,"
+        "payload_mass_estimate,k_thrust_estimate\n";
   char buf[64];
   const auto g = [&](double v) {
     std::snprintf(buf, sizeof buf, "%.9g", v);
@@ -599,7 +611,7 @@ std::string runs_csv(const nlohmann::json& manifest, const std::vector<RunRecord
        << g(r.replan_latency_ms_median) << ',' << g(r.replan_latency_ms_max) << ','
        << g(r.plan_age_ms_max) << ',' << r.late_plans << ',' << g(r.max_command_step_rad_s)
        << ',' << r.replans << ',' << r.constraint_extra_replans << ',' << r.tension_guard_calls
-       << '\n';
+       << ',' << g(r.payload_mass_estimate) << ',' << g(r.k_thrust_estimate) << '\n';
   }
   return os.str();
 }

@@ -114,6 +114,11 @@ struct RunRecord {
   long constraint_extra_replans = 0;
   /// MPC: feedback calls whose command the rope-tension guard raised (MpcOptions::tension_guard)
   long tension_guard_calls = 0;
+  /// MPC with [mpc] estimate_parameters: the observer's payload-mass and thrust-coefficient
+  /// factors at the end of the flight (the truth is payload_mass_factor, k_thrust_factor);
+  /// NaN otherwise
+  double payload_mass_estimate = std::numeric_limits<double>::quiet_NaN();
+  double k_thrust_estimate = std::numeric_limits<double>::quiet_NaN();
 };
 
 nlohmann::json to_json(const RunRecord& r);

@@ -124,6 +124,8 @@ MpcSetupOptions mpc_setup_options(const io::ExperimentConfig& c) {
   mo.disturbance_max_force = ms.disturbance_max_force;
   mo.disturbance_delay_steps = ms.disturbance_delay_steps;
   mo.disturbance_rotor_time_constant = ms.disturbance_rotor_time_constant;
+  mo.estimate_parameters = ms.estimate_parameters;
+  mo.parameter_window = ms.parameter_window;
   // [mpc] latency: zero and fixed are modelled inline (deterministic); measured needs the
   // replanner on its own thread (the caller's MpcReplanThread) and a paced flight
   mo.execution = ms.latency_mode == "measured" ? MpcExecution::kExternal : MpcExecution::kInline;

@@ -228,7 +228,8 @@ ExperimentConfig from_table(const toml::table& root, const std::filesystem::path
                {"horizon", "knot_dt", "replan_period", "iterations", "discretisation",
                 "reference_shape", "payload_position_weight", "estimate_disturbance",
                 "disturbance_time_constant", "disturbance_max_force", "disturbance_delay_steps",
-                "disturbance_rotor_time_constant", "latency", "interpolate_controls",
+                "disturbance_rotor_time_constant", "estimate_parameters", "parameter_window",
+                "latency", "interpolate_controls",
                 "replan_blend", "retry_warm_start", "fine_knots", "coarse_knot_dt",
                 "constraint_extra_iterations", "constraint_extra_violation"});
     read(*t, p, "horizon", c.mpc.horizon);
@@ -243,6 +244,8 @@ ExperimentConfig from_table(const toml::table& root, const std::filesystem::path
     read(*t, p, "disturbance_max_force", c.mpc.disturbance_max_force);
     read(*t, p, "disturbance_delay_steps", c.mpc.disturbance_delay_steps);
     read(*t, p, "disturbance_rotor_time_constant", c.mpc.disturbance_rotor_time_constant);
+    read(*t, p, "estimate_parameters", c.mpc.estimate_parameters);
+    read(*t, p, "parameter_window", c.mpc.parameter_window);
     read(*t, p, "interpolate_controls", c.mpc.interpolate_controls);
     read(*t, p, "replan_blend", c.mpc.replan_blend);
     read(*t, p, "retry_warm_start", c.mpc.retry_warm_start);
@@ -703,6 +706,9 @@ void validate(const ExperimentConfig& c) {
               c.mpc.disturbance_rotor_time_constant >= 0.0 &&
               c.mpc.disturbance_rotor_time_constant <= 1.0,
           "mpc.disturbance_rotor_time_constant", "must be in [0, 1] s");
+  require(std::isfinite(c.mpc.parameter_window) && c.mpc.parameter_window > 0.0 &&
+              c.mpc.parameter_window <= 100.0,
+          "mpc.parameter_window", "must be in (0, 100] s");
   {
     const double n = std::round(c.mpc.replan_period / c.dt);
     require(std::isfinite(c.mpc.replan_period) && c.mpc.replan_period > 0.0 && n >= 1.0 &&
@@ -767,6 +773,8 @@ nlohmann::json to_json(const ExperimentConfig& c) {
               {"disturbance_max_force", c.mpc.disturbance_max_force},
               {"disturbance_delay_steps", c.mpc.disturbance_delay_steps},
               {"disturbance_rotor_time_constant", c.mpc.disturbance_rotor_time_constant},
+              {"estimate_parameters", c.mpc.estimate_parameters},
+              {"parameter_window", c.mpc.parameter_window},
               {"latency", c.mpc.latency_mode == "fixed" ? nlohmann::json(c.mpc.latency)
                                                         : nlohmann::json(c.mpc.latency_mode)},
               {"interpolate_controls", c.mpc.interpolate_controls},

@@ -67,6 +67,9 @@ struct MpcSettings {
   double disturbance_max_force = 3.0;      ///< [N] bound on each estimated force, > 0
   int disturbance_delay_steps = 0;         ///< the observer's assumed command delay [dt]
   double disturbance_rotor_time_constant = 0.02;  ///< [s] its assumed rotor lag (MpcOptions')
+  bool estimate_parameters = true;   ///< the payload mass and thrust estimate (MpcOptions';
+                                     ///< a part of the observer: ignored without it)
+  double parameter_window = 3.0;     ///< [s] its regression's memory, in (0, 100]
   /// [mpc] latency: "zero" (the plan flown from its own measurement's instant), a number of
   /// seconds ("fixed": each plan published that long after its measurement, deterministic),
   /// or "measured" (the replanner on its own thread beside the feedback, the flight paced

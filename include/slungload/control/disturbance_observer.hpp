@@ -40,6 +40,41 @@
 // rejected (counted; the estimate is kept and the residual restarts at the next
 // measurement); so is an interval dt outside (0, max_interval]. The caller restarts the
 // residual after a measurement it rejected (restart()). Nothing allocates; float and double.
+//
+// Parameter estimate (estimate_parameters; off in the observer, on in the MPC). A payload
+// mass or thrust coefficient error is not a constant force: it is m_P (a_P + g e3) and the
+// thrust's share, which follow the payload's acceleration and the command, so a force held
+// constant over a horizon predicts them wrong where they change (the ropes' tension when the
+// payload accelerates). The observer then also estimates the factors
+// theta = (m_P / m_P0, kF / kF0) of the nominal parameters theta0 = (1, 1); its own prediction
+// (and the MPC's model, mpc_replanner.hpp) uses them, and the force estimate d_hat is the
+// rest. The residual of the translational rows is linear in the two (they enter M and f
+// linearly):
+//   e(theta; a) = M(theta) a - f(theta, u),   e(theta; a) = e(theta0; a) + Y(a) (theta - theta0)
+//   Y_m = [m_P0 (a_P + g e3); 0; 0; 0; 0]              (M's m_P I block, f's -m_P g e3)
+//   Y_k = -[t_1 + t_2; L_1 d_a1.t_1; L_1 d_b1.t_1; L_2 d_a2.t_2; L_2 d_b2.t_2]
+//         t_k = kF0 (sum_j w_j^2) R_k e3   (the thrust per unit factor; eq. 4's hub forces
+//                                           are kM's)
+// and e(theta_hat; a_meas) is the Q_raw above (before the map P), so the residual against
+// the nominal parameters is e0 = Q_raw - Y(a_meas) (theta_hat - theta0). The truth obeys
+// e0 = Q_true(t) - Y (theta - theta0): the regression of e0 on -Y, with the slow force
+// Q_true removed by a band-pass applied to both sides alike (a first-order low-pass of
+// parameter_filter_time_constant against the velocity noise, minus a slower one of
+// parameter_highpass_time_constant, started once the first has settled), Yb and eb:
+//   A <- lambda A + dt Yb^T W Yb,      b <- lambda b - dt Yb^T W eb
+//   theta_reg - theta0 = (A + diag(rho_m, rho_k))^-1 b                      (each update)
+// lambda = exp(-dt / parameter_window) forgets old data; W = diag(1, 1, 1, 1/L_1^2, 1/L_1^2,
+// 1/L_2^2, 1/L_2^2) makes the rope rows forces. rho_j = parameter_noise_density / sigma_j^2
+// is a Gaussian prior at the nominal value with sigma_j half the factor's bound: the two
+// columns are nearly collinear (at hover both are a vertical force; only the rope rows tell
+// them apart), and without it the first second's transient drives the estimate along that
+// direction to the bounds. The regressor's m_P column uses the model's acceleration a_pred,
+// not the measured one (an instrument: the measured acceleration's noise is also in e0, and
+// their product biases m_P). Each factor is clamped to 1 +- its bound; after
+// parameter_warmup seconds of updates the applied estimate theta_hat follows theta_reg
+// through a first-order lag of parameter_apply_time_constant (the plans' model changes
+// smoothly). It costs two rotations, two 7x2 regressors and a 2x2 solve an update.
+#include <algorithm>
 #include <cmath>
 
 #include <Eigen/Core>
@@ -63,6 +98,20 @@ struct DisturbanceObserverOptions {
   /// follow it with a first-order lag of `rotor_time_constant` [s] (>= 0; 0: instantly).
   int delay_steps = 0;
   double rotor_time_constant = 0.0;
+  /// The parameter estimate (see "Parameter estimate" at the top): the payload mass and the
+  /// thrust coefficient as factors of the nominal ones.
+  bool estimate_parameters = false;
+  double parameter_filter_time_constant = 0.1;    ///< [s] the band-pass's low-pass, > 0
+  double parameter_highpass_time_constant = 1.0;  ///< [s] its high-pass, > the low-pass's
+  double parameter_window = 3.0;                  ///< [s] the regression forgets older data, > 0
+  double parameter_noise_density = 0.01;          ///< [N^2 s] the prior's rho (see the top), > 0
+  double parameter_warmup = 1.0;                  ///< [s] of updates before it is applied, >= 0
+  double parameter_apply_time_constant = 1.0;     ///< [s] the applied estimate's lag, > 0
+  /// The factors within 1 +- these, in [0, 1) (0: that parameter is not estimated). They are
+  /// the stated uncertainty of the nominal values: they also set the prior (sigma = half the
+  /// bound). The defaults are the campaign's model-error ranges (perturbation.hpp).
+  double payload_mass_bound = 0.3;
+  double k_thrust_bound = 0.1;
 };
 
 template <typename S>
@@ -72,12 +121,21 @@ class DisturbanceObserver {
   using InputVec = VecU<S>;
 
   DisturbanceObserver(const Params& params, const DisturbanceObserverOptions& options)
-      : params_(params), options_(options) {
-    valid_ = std::isfinite(options.time_constant) && options.time_constant > 0.0 &&
-             std::isfinite(options.max_force) && options.max_force > 0.0 &&
-             std::isfinite(options.max_interval) && options.max_interval > 0.0 &&
-             options.delay_steps >= 0 && options.delay_steps <= kMaxObserverDelaySteps &&
+      : nominal_(params), params_(params), options_(options) {
+    const auto positive = [](double v) { return std::isfinite(v) && v > 0.0; };
+    const auto fraction = [](double v) { return std::isfinite(v) && v >= 0.0 && v < 1.0; };
+    valid_ = positive(options.time_constant) && positive(options.max_force) &&
+             positive(options.max_interval) && options.delay_steps >= 0 &&
+             options.delay_steps <= kMaxObserverDelaySteps &&
              std::isfinite(options.rotor_time_constant) && options.rotor_time_constant >= 0.0;
+    if (options.estimate_parameters)
+      valid_ = valid_ && positive(options.parameter_filter_time_constant) &&
+               positive(options.parameter_highpass_time_constant) &&
+               options.parameter_highpass_time_constant > options.parameter_filter_time_constant &&
+               positive(options.parameter_window) && positive(options.parameter_noise_density) &&
+               std::isfinite(options.parameter_warmup) && options.parameter_warmup >= 0.0 &&
+               positive(options.parameter_apply_time_constant) &&
+               fraction(options.payload_mass_bound) && fraction(options.k_thrust_bound);
     reset();
   }
 
@@ -90,6 +148,13 @@ class DisturbanceObserver {
     s2_ = ExternalForces<S>{};
     updates_ = 0;
     rejected_ = 0;
+    params_ = nominal_;
+    factors_ = ParameterFactors{};
+    theta_.setZero();
+    A_.setZero();
+    b_.setZero();
+    have_band_ = false;
+    regressed_s_ = 0.0;
     restart();
   }
   /// Forget the previous measurement (the next update only stores its measurement).
@@ -138,6 +203,11 @@ class DisturbanceObserver {
 
   /// The estimate d_hat (the second filter stage).
   const ExternalForces<S>& estimate() const noexcept { return s2_; }
+  /// The parameter estimate in force ({1, 1} without estimate_parameters or before its
+  /// warm-up), and the model it makes of the nominal parameters.
+  const ParameterFactors& parameter_factors() const noexcept { return factors_; }
+  const Params& params() const noexcept { return params_; }
+  const Params& nominal_params() const noexcept { return nominal_; }
   long updates() const noexcept { return updates_; }
   long rejected_updates() const noexcept { return rejected_; }
 
@@ -182,6 +252,7 @@ class DisturbanceObserver {
     RopeGeometry<S> g[kNumQuads];
     Vec3<S> QP = Q.template segment<3>(qi::kXP) + s2_.payload;
     ExternalForces<S> raw;
+    Vec7 e;  // Q_raw = e(theta_hat; a_meas), the translational rows (parameter estimate)
     for (int k = 0; k < kNumQuads; ++k) {
       const int a = qi::alpha(k);
       rope_geometry<S>(q0(a), q0(a + 1), g[k]);
@@ -189,16 +260,129 @@ class DisturbanceObserver {
       QP += s2_.quad[k];
       const S Qa = Q(a) + L * g[k].d_a.dot(s2_.quad[k]);
       const S Qb = Q(a + 1) + L * g[k].d_b.dot(s2_.quad[k]);
+      e(3 + 2 * k) = Qa;
+      e(4 + 2 * k) = Qb;
       const S cb2 = g[k].d_a.squaredNorm();  // cos^2 beta
       raw.quad[k] = g[k].d_a * (Qa / (L * cb2)) + g[k].d_b * (Qb / L);
     }
     raw.payload = QP - raw.quad[0] - raw.quad[1];
     if (!finite(raw)) return 0;
+    if (options_.estimate_parameters) {
+      e.template head<3>() = QP;
+      const VecQ<S> a_meas = (qd1 - qd0) * inv_dt;
+      regress(dt, q0, w, g, a_meas, a_pred, e);
+    }
     const S gain = static_cast<S>(dt / (0.5 * options_.time_constant + dt));
     blend(s1_, raw, gain);
     blend(s2_, s1_, gain);
     ++updates_;
     return 1;
+  }
+
+ public:
+  using Vec7 = Eigen::Matrix<S, 7, 1>;
+  using Mat72 = Eigen::Matrix<S, 7, 2>;
+
+  /// The regressor Y(a) of "Parameter estimate" (the top) at (q, w): the derivative of the
+  /// translational rows of e(theta; a) = M a - f in the two factors (the m_P column from the
+  /// payload rows of a). Public for the tests (an oracle checks it against M and f).
+  void regressor(const VecQ<S>& q, const InputVec& w, const VecQ<S>& a, Mat72& Y) const noexcept {
+    RopeGeometry<S> g[kNumQuads];
+    for (int k = 0; k < kNumQuads; ++k) rope_geometry<S>(q(qi::alpha(k)), q(qi::alpha(k) + 1), g[k]);
+    regressor(q, w, g, a, Y);
+  }
+
+ private:
+  void regressor(const VecQ<S>& q, const InputVec& w, const RopeGeometry<S> (&g)[kNumQuads],
+                 const VecQ<S>& a, Mat72& Y) const noexcept {
+    Y.setZero();
+    const S mP = cst<S>(nominal_.payload_mass);
+    Y.template block<3, 1>(0, 0) = mP * a.template segment<3>(qi::kXP);
+    Y(2, 0) += mP * cst<S>(nominal_.gravity);
+    for (int k = 0; k < kNumQuads; ++k) {
+      const int o = u_rotor(k, 0);
+      const S sw = w(o) * w(o) + w(o + 1) * w(o + 1) + w(o + 2) * w(o + 2) + w(o + 3) * w(o + 3);
+      const Vec3<S> t = quad_rotation<S>(q, k).col(2) * (cst<S>(nominal_.k_thrust) * sw);
+      const S L = cst<S>(nominal_.quad[k].rope_length);
+      Y.template block<3, 1>(0, 1) -= t;
+      Y(3 + 2 * k, 1) = -L * g[k].d_a.dot(t);
+      Y(4 + 2 * k, 1) = -L * g[k].d_b.dot(t);
+    }
+  }
+
+  /// rho_j = the residual's noise density / sigma_j^2, sigma_j = half the factor's bound
+  double prior_weight(double bound) const noexcept {
+    const double sigma = std::max(0.5 * bound, 1e-6);
+    return options_.parameter_noise_density / (sigma * sigma);
+  }
+
+  /// One update of the parameter estimate from Q_raw = e (see the top).
+  void regress(double dt, const VecQ<S>& q, const InputVec& w,
+               const RopeGeometry<S> (&g)[kNumQuads], const VecQ<S>& a_meas,
+               const VecQ<S>& a_pred, const Vec7& e) noexcept {
+    Mat72 Y;
+    regressor(q, w, g, a_meas, Y);
+    const Vec7 e0 = e - Y * theta_;  // the residual against the nominal parameters
+    regressor(q, w, g, a_pred, Y);   // the instrument
+    if (!e0.allFinite() || !Y.allFinite()) return;
+    if (!have_band_) {
+      e_fast_ = e0;
+      Y_fast_ = Y;
+      have_band_ = true;
+      return;
+    }
+    const S gf = static_cast<S>(dt / (options_.parameter_filter_time_constant + dt));
+    const S gs = static_cast<S>(dt / (options_.parameter_highpass_time_constant + dt));
+    e_fast_ += gf * (e0 - e_fast_);
+    Y_fast_ += gf * (Y - Y_fast_);
+    regressed_s_ += dt;
+    // the high-pass starts once the low-pass has forgotten its first (noisy) sample: three of
+    // its time constants; from its start at the low-pass's value, nothing steady passes it
+    if (regressed_s_ < 3.0 * options_.parameter_filter_time_constant) {
+      e_slow_ = e_fast_;
+      Y_slow_ = Y_fast_;
+      return;
+    }
+    e_slow_ += gs * (e_fast_ - e_slow_);
+    Y_slow_ += gs * (Y_fast_ - Y_slow_);
+    const Vec7 eb = e_fast_ - e_slow_;
+    const Mat72 Yb = Y_fast_ - Y_slow_;
+    Mat72 WYb = Yb;
+    for (int k = 0; k < kNumQuads; ++k) {
+      const S L = cst<S>(nominal_.quad[k].rope_length);
+      WYb.template middleRows<2>(3 + 2 * k) /= (L * L);
+    }
+    const S lambda = static_cast<S>(std::exp(-dt / options_.parameter_window));
+    const S sdt = static_cast<S>(dt);
+    A_ = lambda * A_ + sdt * (WYb.transpose() * Yb);
+    b_ = lambda * b_ - sdt * (WYb.transpose() * eb);
+    Eigen::Matrix<S, 2, 2> N = A_;
+    Eigen::Matrix<S, 2, 1> rhs = b_;
+    N(0, 0) += static_cast<S>(prior_weight(options_.payload_mass_bound));
+    N(1, 1) += static_cast<S>(prior_weight(options_.k_thrust_bound));
+    for (int j = 0; j < 2; ++j) {  // a factor bound at 0 is not estimated
+      if ((j == 0 ? options_.payload_mass_bound : options_.k_thrust_bound) > 0.0) continue;
+      N.row(j).setZero();
+      N.col(j).setZero();
+      N(j, j) = S(1);
+      rhs(j) = S(0);
+    }
+    const S det = N(0, 0) * N(1, 1) - N(0, 1) * N(1, 0);  // N is SPD: det >= rho^2 > 0
+    Eigen::Matrix<S, 2, 1> th;
+    th(0) = (N(1, 1) * rhs(0) - N(0, 1) * rhs(1)) / det;
+    th(1) = (N(0, 0) * rhs(1) - N(1, 0) * rhs(0)) / det;
+    if (!th.allFinite()) return;
+    const S bm = static_cast<S>(options_.payload_mass_bound);
+    const S bk = static_cast<S>(options_.k_thrust_bound);
+    th(0) = std::min(std::max(th(0), -bm), bm);
+    th(1) = std::min(std::max(th(1), -bk), bk);
+    if (regressed_s_ < options_.parameter_warmup) return;  // theta0 until then
+    // the applied estimate follows the regression's through a first-order lag, so that a
+    // plan's model changes smoothly (the regression's estimate jumps at the warm-up's end)
+    theta_ += static_cast<S>(dt / (options_.parameter_apply_time_constant + dt)) * (th - theta_);
+    factors_.payload_mass = 1.0 + static_cast<double>(theta_(0));
+    factors_.k_thrust = 1.0 + static_cast<double>(theta_(1));
+    params_ = scaled(nominal_, factors_);
   }
 
   static bool finite(const ExternalForces<S>& f) noexcept {
@@ -218,8 +402,18 @@ class DisturbanceObserver {
     if (n > bound) v *= bound / n;
   }
 
-  Params params_;
+  Params nominal_;  ///< the model's parameters as given
+  Params params_;   ///< the prediction's: nominal_ with factors_ (estimate_parameters)
   DisturbanceObserverOptions options_;
+  // the parameter estimate (see the top)
+  ParameterFactors factors_{};
+  Eigen::Matrix<S, 2, 1> theta_ = Eigen::Matrix<S, 2, 1>::Zero();  ///< factors_ - 1
+  Eigen::Matrix<S, 2, 2> A_ = Eigen::Matrix<S, 2, 2>::Zero();
+  Eigen::Matrix<S, 2, 1> b_ = Eigen::Matrix<S, 2, 1>::Zero();
+  Vec7 e_fast_ = Vec7::Zero(), e_slow_ = Vec7::Zero();
+  Mat72 Y_fast_ = Mat72::Zero(), Y_slow_ = Mat72::Zero();
+  bool have_band_ = false;
+  double regressed_s_ = 0.0;
   bool valid_ = false;
   ExternalForces<S> s1_{}, s2_{};
   StateVec x_prev_ = StateVec::Zero();

@@ -363,6 +363,8 @@ class Mpc {
   ControlStatus guard(InputVec& u, ControlStatus s) noexcept {
     if constexpr (detail::HasParams<Model>::value) {
       if (!guard_.enabled()) return s;
+      // the model the plan was solved on (its parameter estimate), the nominal before any
+      guard_.set_factors(ex_.plans.has_front() ? ex_.plans.front().factors : ParameterFactors{});
       if (!guard_.apply(xu_, u, law().lo, law().hi).acted) return s;
       ++stats_.tension_guard_calls;
       return s == ControlStatus::kOk ? ControlStatus::kLimited : s;

@@ -90,6 +90,23 @@ struct MpcOptions {
   /// shared; on a plant with instant rotors it costs nothing measurable (README, "Taut
   /// ropes": the held-out seeds, and the nominal flights with and without it).
   double disturbance_rotor_time_constant = 0.02;
+  /// The observer also estimates the payload mass and the thrust coefficient as factors of
+  /// the model's (disturbance_observer.hpp, "Parameter estimate"), and every replan solves on
+  /// the model they make (the plan carries them to the tension guard). A part of the
+  /// observer: ignored without estimate_disturbance. On since 2026-12-22: what the
+  /// figure-eight failures at 8 ms shared was the payload mass and the thrust (README, "Taut
+  /// ropes"). The rest of its tuning is DisturbanceObserverOptions' defaults.
+  bool estimate_parameters = true;
+  double parameter_window = 3.0;       ///< [s] the regression's memory, > 0
+  /// [N^2 s] the residual's noise density that sets the prior's weight, > 0 (0.01: chosen on
+  /// the failure corner of the tuning seeds 1, 2, 5, 7, README "Taut ropes"; 1e-3 there
+  /// estimated kF lower and failed 2 of its 108 flights, 0.01 none).
+  double parameter_noise_density = 0.01;
+  /// The stated uncertainty of the nominal payload mass and thrust coefficient: each factor
+  /// within 1 +- its bound, in [0, 1) (0: not estimated), and the prior's sigma is half of
+  /// it. The defaults are the campaign's model-error ranges (perturbation.hpp).
+  double payload_mass_bound = 0.3;
+  double k_thrust_bound = 0.1;
   /// The reference states and input references of the horizon (reference_shape.hpp):
   /// kTrim, the trim's angles and rotor speeds beside the payload's path (the paper's choice),
   /// or kQuasiStatic, the relative equilibrium of the path's acceleration at every knot
@@ -140,6 +157,7 @@ struct HasExternalForces<
     M, std::void_t<decltype(std::declval<M&>().set_external_forces(
                        std::declval<const ExternalForces<typename M::Scalar>&>())),
                    decltype(std::declval<M&>().clear_external_forces()),
+                   decltype(std::declval<M&>().set_params(std::declval<const Params&>())),
                    decltype(std::declval<const M&>().params())>> : std::true_type {};
 /// True for a model with params() (the slung-load model: gravity for the quasi-static shape).
 template <class M, class = void>

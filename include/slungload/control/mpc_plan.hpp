@@ -18,6 +18,7 @@
 
 #include "slungload/control/controller.hpp"
 #include "slungload/control/plan_exchange.hpp"
+#include "slungload/model/params.hpp"
 #include "slungload/solvers/knot_grid.hpp"
 #include "slungload/solvers/storage.hpp"
 
@@ -43,6 +44,9 @@ struct MpcPlan {
   /// control periods, modulo 2^32): a plan published after it is late (refused).
   std::uint32_t start_tick = 0;
   std::int64_t seq = 0;     ///< 1, 2, ... in the order the replanner published them
+  /// The parameter estimate the plan was solved on ({1, 1}: the nominal model; mpc_options.hpp
+  /// estimate_parameters), for the feedback's tension guard.
+  ParameterFactors factors{};
 
   void assign(int horizon) {
     x.assign(static_cast<std::size_t>(horizon + 1), StateVec::Zero());

@@ -186,6 +186,7 @@ class MpcReplanner {
     if constexpr (kCanEstimateDisturbance) {
       observer_.reset();
       solver_.mutable_model().clear_external_forces();
+      solver_.mutable_model().set_params(observer_.nominal_params());
     }
   }
 
@@ -308,6 +309,7 @@ class MpcReplanner {
           have_measured_ = true;
         }
         solver_.mutable_model().set_external_forces(observer_.estimate());
+        if (options_.estimate_parameters) solver_.mutable_model().set_params(observer_.params());
       }
     }
     const bool have = ex.plans.has_published();
@@ -379,6 +381,7 @@ class MpcReplanner {
       p.t_measured = r.t;
       p.start_tick = r.tick + latency_ticks(L);
       p.seq = ++seq_;
+      if constexpr (kCanEstimateDisturbance) p.factors = observer_.parameter_factors();
       if (status == IlqrStatus::kConverged) ++st.converged_replans;
       if (solver_.num_constraints() > 0) {
         const IlqrSolveStats& ss = solver_.stats();
@@ -409,6 +412,11 @@ class MpcReplanner {
       d.max_force = o.disturbance_max_force;
       d.delay_steps = o.disturbance_delay_steps;
       d.rotor_time_constant = o.disturbance_rotor_time_constant;
+      d.estimate_parameters = o.estimate_parameters;
+      d.parameter_window = o.parameter_window;
+      d.parameter_noise_density = o.parameter_noise_density;
+      d.payload_mass_bound = o.payload_mass_bound;
+      d.k_thrust_bound = o.k_thrust_bound;
       return Observer(model.params(), d);
     } else {
       (void)model;

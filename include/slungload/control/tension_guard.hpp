@@ -49,7 +49,16 @@ class TensionGuard {
   using InputVec = VecU<S>;
 
   TensionGuard() = default;
-  TensionGuard(const Params& params, double floor) : params_(params), floor_(floor) {}
+  TensionGuard(const Params& params, double floor)
+      : nominal_(params), params_(params), floor_(floor) {}
+
+  /// The model the guard evaluates: the nominal parameters with the factors of a parameter
+  /// estimate (the plan's, mpc_plan.hpp). Cheap when they did not change.
+  void set_factors(const ParameterFactors& f) noexcept {
+    if (f.payload_mass == factors_.payload_mass && f.k_thrust == factors_.k_thrust) return;
+    factors_ = f;
+    params_ = scaled(nominal_, f);
+  }
 
   bool enabled() const noexcept { return floor_ > 0.0; }
   double floor() const noexcept { return floor_; }
@@ -122,7 +131,9 @@ class TensionGuard {
   }
 
  private:
-  Params params_{};
+  Params nominal_{};
+  Params params_{};  ///< nominal_ with factors_
+  ParameterFactors factors_{};
   double floor_ = 0.0;
 };
 

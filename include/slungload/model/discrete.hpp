@@ -220,6 +220,9 @@ class BasicSlungLoadDiscrete {
       : params_(params), dt_(dt), method_(method) {}
 
   const Params& params() const { return params_; }
+  /// Replaces the parameters (the MPC's parameter estimate, mpc_options.hpp
+  /// estimate_parameters); not during a solve.
+  void set_params(const Params& params) noexcept { params_ = params; }
   double dt() const { return dt_; }
   DiscreteMethod method() const { return method_; }
 

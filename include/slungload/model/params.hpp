@@ -89,4 +89,21 @@ inline ParamCheck validate(const Params& p) {
   return r;
 }
 
+/// Factors on two parameters of a nominal model, as an online estimate states them
+/// (disturbance_observer.hpp, the parameter estimate): the payload mass m_P and the thrust
+/// coefficient kF of the model are factor x nominal. {1, 1}: the nominal model.
+struct ParameterFactors {
+  double payload_mass = 1.0;
+  double k_thrust = 1.0;
+  bool nominal() const noexcept { return payload_mass == 1.0 && k_thrust == 1.0; }
+};
+
+/// The nominal parameters with the factors applied.
+inline Params scaled(const Params& nominal, const ParameterFactors& f) {
+  Params p = nominal;
+  p.payload_mass *= f.payload_mass;
+  p.k_thrust *= f.k_thrust;
+  return p;
+}
+
 }  // namespace slungload
