@@ -293,10 +293,16 @@ TEST(ConfigMpcKeys, AreReadIntoTheStructAndTheJson) {
   EXPECT_EQ(def.mpc.disturbance_max_force, mo.disturbance_max_force);
   EXPECT_EQ(def.mpc.disturbance_delay_steps, mo.disturbance_delay_steps);
   EXPECT_EQ(def.mpc.disturbance_rotor_time_constant, mo.disturbance_rotor_time_constant);
+  EXPECT_EQ(def.mpc.estimate_parameters, mo.estimate_parameters);
+  EXPECT_EQ(def.mpc.parameter_window, mo.parameter_window);
   EXPECT_EQ(def.mpc.reference_shape, slungload::to_string(mo.reference_shape));
 }
 
 TEST(ConfigMpcKeys, BadValuesNameTheKey) {
+  EXPECT_NE(load_error("[mpc]\nparameter_window = 0.0\n").find("mpc.parameter_window"),
+            std::string::npos);
+  EXPECT_NE(load_error("[mpc]\nestimate_parameters = 3\n").find("mpc.estimate_parameters"),
+            std::string::npos);
   std::string e = load_error("[mpc]\nreference_shape = \"tilted\"\n");
   EXPECT_TRUE(contains(e, "mpc.reference_shape:")) << e;
   EXPECT_TRUE(contains(e, "\"quasi_static\"")) << e;
