@@ -133,6 +133,12 @@
 // from the log (observer_gaps); a non-finite residual is rejected by the observer; reset()
 // clears the estimate. The observer costs one acceleration and one mass matrix per call, on
 // the replanner's side.
+// Parameter estimate (estimate_parameters, the default with estimate_disturbance): the
+// observer also estimates the payload mass and the thrust coefficient as factors of the
+// model's (disturbance_observer.hpp, "Parameter estimate"); each replan sets the solver's
+// model to the parameters they make (set_params, with d_hat the rest of the force), the plan
+// records the factors, and the feedback's tension guard evaluates the plan's model. reset()
+// restores the nominal parameters.
 #include <algorithm>
 #include <atomic>
 #include <chrono>
