@@ -369,7 +369,8 @@ class Mpc {
   ControlStatus guard(InputVec& u, ControlStatus s) noexcept {
     if constexpr (detail::HasParams<Model>::value) {
       if (!guard_.enabled()) return s;
-      // the model the plan was solved on (its parameter estimate), the nominal before any
+      // the model the plan in force was solved on (its parameter estimate; the nominal
+      // model before any plan)
       guard_.set_factors(ex_.plans.has_front() ? ex_.plans.front().factors : ParameterFactors{});
       if (!guard_.apply(xu_, u, law().lo, law().hi).acted) return s;
       ++stats_.tension_guard_calls;

@@ -21,8 +21,9 @@
 //     rope) is left alone, as is everything when the evaluation is not finite.
 // The attitude command of the plan's law is kept: only the collective thrust changes.
 // Cost: one evaluation of the model's accelerations and tensions per call (three when the
-// guard acts); no allocation, no exception. The model is the nominal one (no disturbance
-// estimate: that is the replanner's).
+// guard acts); no allocation, no exception. The model is the nominal one with the parameter
+// factors of set_factors() (the MPC passes its plan's estimate of the payload mass and the
+// thrust coefficient), without the disturbance force estimate (that is the replanner's).
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -63,7 +64,8 @@ class TensionGuard {
   bool enabled() const noexcept { return floor_ > 0.0; }
   double floor() const noexcept { return floor_; }
 
-  /// The model's tensions at (x, u) (nominal model, no external forces).
+  /// The model's tensions at (x, u) (the nominal model with set_factors()' factors, no
+  /// external forces).
   void tensions(const StateVec& x, const InputVec& u, Eigen::Matrix<S, 2, 1>& T) const noexcept {
     VecQ<S> q, qd, qdd;
     split_state<StateVec, S>(x, q, qd);

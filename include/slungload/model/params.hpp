@@ -95,7 +95,6 @@ inline ParamCheck validate(const Params& p) {
 struct ParameterFactors {
   double payload_mass = 1.0;
   double k_thrust = 1.0;
-  bool nominal() const noexcept { return payload_mass == 1.0 && k_thrust == 1.0; }
 };
 
 /// The nominal parameters with the factors applied.
