@@ -1,6 +1,9 @@
 // Core timings at the hover trim (and a generic state for the model terms): mass matrix M,
 // forcing f, accelerations, continuous Jacobians, discrete linearisation (both methods), the
-// 26 x 8 DARE (with and without the PBH checks) and one LQR control step.
+// 26 x 8 DARE (with and without the PBH checks), one LQR control step, and the feedback's
+// rope-tension guard (tension_guard.hpp): the model's accelerations and tensions (what the
+// guard evaluated 1-3 times a call until 2026-12-25) beside its closed-form guard at the
+// point and over the stated uncertainty's box (4 corners), passing and acting.
 //
 //   cmake -S . -B build-bench -G Ninja -DCMAKE_BUILD_TYPE=Release -DSLUNGLOAD_BUILD_BENCH=ON
 //         [-DCMAKE_CXX_FLAGS=-march=native]
@@ -11,6 +14,7 @@
 #include <memory>
 
 #include "slungload/control/lqr.hpp"
+#include "slungload/control/tension_guard.hpp"
 #include "support/fixtures.hpp"
 
 namespace {
@@ -144,6 +148,38 @@ void BM_LqrControl(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_LqrControl);
+
+void BM_AccelerationsAndTensions(benchmark::State& state) {
+  const Fixture& f = fixture();
+  VectorQ qdd;
+  Eigen::Vector2d T;
+  for (auto _ : state) {
+    accelerations_and_tensions<double>(f.params, f.q, f.qd, f.u, qdd, T);
+    benchmark::DoNotOptimize(T.data());
+    benchmark::ClobberMemory();
+  }
+}
+BENCHMARK(BM_AccelerationsAndTensions);
+
+/// Arg 0: corners (1: the point, 4: the box of +-0.3 payload mass, +-0.1 thrust); arg 1:
+/// the floor acts (1: above the hover tension of 1.39 N) or passes (0: 0.3 N).
+void BM_TensionGuard(benchmark::State& state) {
+  const Fixture& f = fixture();
+  TensionGuard<double> g(f.params, state.range(1) != 0 ? 1.6 : 0.3);
+  if (state.range(0) == 4) g.set_uncertainty({0.3, 0.1});
+  const VectorU lo = VectorU::Constant(f.params.rotor_speed_min);
+  const VectorU hi = VectorU::Constant(f.params.rotor_speed_max);
+  VectorU u;
+  bool acted = false;
+  for (auto _ : state) {
+    u = f.u;
+    acted = g.apply(f.xg, u, lo, hi).acted;
+    benchmark::DoNotOptimize(u.data());
+    benchmark::ClobberMemory();
+  }
+  if (acted != (state.range(1) != 0)) state.SkipWithError("the guard did not do as the case says");
+}
+BENCHMARK(BM_TensionGuard)->Args({1, 0})->Args({1, 1})->Args({4, 0})->Args({4, 1});
 
 }  // namespace
 

@@ -393,6 +393,19 @@ TEST(ConfigConstraints, AreReadAndBadValuesNameTheKey) {
     const std::string e = load_error(std::string("[constraints]\nguard_tension = ") + v + "\n");
     EXPECT_TRUE(contains(e, "constraints.guard_tension")) << v << ": " << e;
   }
+  // the robust guard: MpcOptions' default unless set
+  EXPECT_EQ(slungload::io::parse_config("").constraints.guard_robust,
+            slungload::MpcOptions{}.robust_tension_guard);
+  EXPECT_FALSE(slungload::io::parse_config("[constraints]\nguard_robust = false\n")
+                   .constraints.guard_robust);
+  EXPECT_FALSE(to_json(slungload::io::parse_config("[constraints]\nguard_robust = false\n"))
+                   .at("constraints")
+                   .at("guard_robust")
+                   .get<bool>());
+  for (const char* v : {"0", "\"yes\"", "1.5"}) {
+    const std::string e = load_error(std::string("[constraints]\nguard_robust = ") + v + "\n");
+    EXPECT_TRUE(contains(e, "constraints.guard_robust")) << v << ": " << e;
+  }
   std::string e = load_error("[constraints]\nenabled = 1\n");
   EXPECT_TRUE(contains(e, "constraints.enabled")) << e;
   e = load_error("[constraints]\nmin_tensoin = 0.4\n");

@@ -9,9 +9,17 @@
 //    is respected at the price of the floor;
 //  * a command whose tensions are above the floor, or a guard that is off, is left bit for
 //    bit as it was;
+//  * its closed-form tensions (the 2 x 2 system of the ropes) equal the model's through the
+//    13 x 13 mass matrix at random states, for both drag models and scaled parameters;
+//  * the box's corners bound it: at random states the lowest tension over a 21 x 21 grid of
+//    the payload-mass and thrust factors is a corner's, and a robust guard's command has
+//    every grid point's tensions (the model's) at or above the floor;
+//  * its least-collective linear programme against a brute-force search of random ones;
 //  * in the MPC (MpcOptions::tension_guard) every command of a short hover flight with a
 //    floor above the hover tension has its ropes at the floor, without a heap call, and the
-//    calls are counted; with the guard off nothing is.
+//    calls are counted; with the guard off nothing is; on a plant at the corner of the
+//    stated uncertainty (light payload, weak rotors) the robust guard holds the plant's
+//    ropes at the floor, the point guard does not.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -100,7 +108,7 @@ TEST(TensionGuard, AGuardedCommandHasItsRopesAtTheFloorWithinTheBounds) {
     const TensionGuard<double> g(p, floor);
     Vec2 Tg;
     g.tensions(x, u, Tg);  // what the guard sees is the model's tension
-    EXPECT_EQ(Tg, T0);
+    EXPECT_LT((Tg - T0).norm(), 1e-10) << trial;
     VectorU v = u;
     const TensionGuardResult r = g.apply(x, v, lo, hi);
     EXPECT_NEAR(r.tension_min, T0.minCoeff(), 1e-12);
@@ -150,6 +158,129 @@ TEST(TensionGuard, AGuardedCommandHasItsRopesAtTheFloorWithinTheBounds) {
   EXPECT_GT(acted, 100);
   EXPECT_GT(one_rope, 20);
   EXPECT_GT(both, 5);
+}
+
+TEST(TensionGuard, ClosedFormTensionsAreTheModels) {
+  std::mt19937 rng(8);
+  std::uniform_real_distribution<double> fac(0.6, 1.4);
+  for (RotorDragModel drag : {RotorDragModel::kPaperHubForces, RotorDragModel::kPureYawTorque}) {
+    Params p;
+    p.drag_model = drag;
+    p.quad[1].mass = 0.6;  // unequal quadrotors and ropes: every term of the 2 x 2 system
+    p.quad[1].rope_length = 0.8;
+    for (int trial = 0; trial < 100; ++trial) {
+      VectorX x;
+      VectorU u;
+      random_point(rng, x, u);
+      const ParameterFactors f{fac(rng), fac(rng)};
+      TensionGuard<double> g(p, 0.3);
+      g.set_factors(f);
+      Vec2 T;
+      g.tensions(x, u, T);
+      const Vec2 T_model = tensions_at(scaled(p, f), x, u);
+      EXPECT_LT((T - T_model).norm(), 1e-10 * (1.0 + T_model.norm())) << trial;
+      TensionGuard<float> gf(p, 0.3);
+      gf.set_factors(f);
+      Eigen::Vector2f Tf;
+      gf.tensions(x.cast<float>(), u.cast<float>(), Tf);
+      EXPECT_LT((Tf.cast<double>() - T_model).norm(), 1e-3 * (1.0 + T_model.norm())) << trial;
+    }
+  }
+}
+
+TEST(TensionGuard, TheBoxCornersBoundTheTensionsAndTheRobustGuardHoldsOverTheBox) {
+  const Params p;
+  const ParameterFactors width{0.3, 0.1};
+  const VectorU lo = VectorU::Constant(p.rotor_speed_min), hi = VectorU::Constant(p.rotor_speed_max);
+  std::mt19937 rng(13);
+  int checked = 0, guarded = 0;
+  for (int trial = 0; trial < 150; ++trial) {
+    VectorX x;
+    VectorU u;
+    random_point(rng, x, u);
+    TensionGuard<double> g(p, 0.0);
+    g.set_uncertainty(width);
+    ASSERT_EQ(g.corners(), 4);
+    Vec2 Tc;
+    g.tensions_min(x, u, Tc);
+    // the grid's lowest tension of each rope, by the model
+    Vec2 Tgrid = Vec2::Constant(std::numeric_limits<double>::infinity());
+    for (int i = 0; i <= 20; ++i)
+      for (int j = 0; j <= 20; ++j) {
+        const ParameterFactors f{0.7 + 0.6 * i / 20.0, 0.9 + 0.2 * j / 20.0};
+        Tgrid = Tgrid.cwiseMin(tensions_at(scaled(p, f), x, u));
+      }
+    EXPECT_LT((Tc - Tgrid).cwiseAbs().maxCoeff(), 1e-9 * (1.0 + Tgrid.norm())) << trial;
+    ++checked;
+    // the robust guard at a floor above this state's lowest corner tension
+    const double floor = Tc.minCoeff() + 0.3;
+    TensionGuard<double> gr(p, floor);
+    gr.set_uncertainty(width);
+    VectorU v = u;
+    if (!gr.apply(x, v, lo, hi).acted) continue;
+    if (((hi - v).array() <= 1e-9 * hi.array()).any()) continue;  // the bound wins (above)
+    // only states where both quadrotors can pull their ropes at every corner
+    bool pulls = true;
+    for (int i = 0; i <= 1; ++i)
+      for (int j = 0; j <= 1; ++j) {
+        const Params pc = scaled(p, {0.7 + 0.6 * i, 0.9 + 0.2 * j});
+        const Vec2 T0 = tensions_at(pc, x, u);
+        for (int k = 0; k < kNumQuads; ++k)
+          pulls = pulls && tensions_at(pc, x, with_collective(u, k, 1e4))(k) > T0(k);
+      }
+    if (!pulls) continue;
+    ++guarded;
+    double lowest = std::numeric_limits<double>::infinity();
+    for (int i = 0; i <= 10; ++i)
+      for (int j = 0; j <= 10; ++j)
+        lowest = std::min(lowest,
+                          tensions_at(scaled(p, {0.7 + 0.06 * i, 0.9 + 0.02 * j}), x, v).minCoeff());
+    EXPECT_GE(lowest, floor - 1e-8) << trial;
+    // one quadrotor raised: no more than its rope needs at its worst corner
+    if ((v.segment<4>(0) != u.segment<4>(0)) != (v.segment<4>(4) != u.segment<4>(4)))
+      EXPECT_LT(lowest, floor + 1e-6) << trial;
+  }
+  std::printf("checked %d states, the robust guard acted on %d\n", checked, guarded);
+  EXPECT_GT(guarded, 50);
+}
+
+TEST(TensionGuard, TheLeastCollectiveProgrammeIsTheBruteForceOptimum) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> diag(0.2, 2.0), off(-1.0, 0.3), need(-0.5, 1.0);
+  int feasible = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    const int n = 2 + trial % 7;
+    double a[8][2], b[8];
+    for (int i = 0; i < n; ++i) {
+      const int k = i % 2;  // alternate ropes: its own quadrotor's entry positive
+      a[i][k] = diag(rng);
+      a[i][1 - k] = off(rng);
+      b[i] = need(rng);
+    }
+    double d0 = -1, d1 = -1;
+    const bool ok = detail::least_collective<double>(a, b, n, 1e-12, d0, d1);
+    // brute force on a grid over [0, 6]^2 (every vertex of these rows with a sum below 6)
+    double best = std::numeric_limits<double>::infinity();
+    const int N = 600;
+    for (int i = 0; i <= N; ++i)
+      for (int j = 0; j <= N; ++j) {
+        const double x = 6.0 * i / N, y = 6.0 * j / N;
+        bool f = true;
+        for (int r = 0; r < n && f; ++r) f = a[r][0] * x + a[r][1] * y >= b[r];
+        if (f) best = std::min(best, x + y);
+      }
+    if (!ok) {
+      EXPECT_FALSE(std::isfinite(best)) << trial << ": the grid found a feasible point";
+      continue;
+    }
+    ++feasible;
+    EXPECT_GE(d0, 0.0);
+    EXPECT_GE(d1, 0.0);
+    for (int r = 0; r < n; ++r) EXPECT_GE(a[r][0] * d0 + a[r][1] * d1, b[r] - 1e-9) << trial;
+    // feasible (above) and no grid point does better: optimal to the grid's resolution
+    if (std::isfinite(best)) EXPECT_LE(d0 + d1, best + 1e-12) << trial;
+  }
+  EXPECT_GT(feasible, 150);
 }
 
 TEST(TensionGuard, TheUpperBoundWinsOverTheFloor) {
@@ -215,6 +346,37 @@ TEST(TensionGuard, TheMpcGuardsEveryCommandAndCountsTheCalls) {
   }
 }
 
+TEST(TensionGuard, TheRobustGuardHoldsAPlantAtTheCornerOfTheStatedUncertainty) {
+  const test::MpcFixture f;
+  const HoverReference ref(Vector3(0.0, 0.0, 1.0));
+  // the plant: a light payload and weak rotors, the corner of MpcOptions' bounds
+  const Params pc = scaled(f.p, {0.7, 0.9});
+  const SlungLoadDiscrete plant(pc, 1e-3);
+  const double floor = 1.2;  // above this plant's hover tension (0.97 N), below the model's
+  double lowest[2] = {0.0, 0.0};
+  for (bool robust : {true, false}) {
+    MpcOptions o;
+    o.horizon = 20;
+    o.tension_guard = floor;
+    o.robust_tension_guard = robust;
+    o.estimate_parameters = false;
+    auto mpc = f.make_mpc(ref, o);
+    VectorX x = f.tr.x;
+    VectorU u;
+    double tmin = std::numeric_limits<double>::infinity();
+    for (int k = 0; k < 30; ++k) {
+      mpc->control(1e-3 * k, x, f.tr.x, u);
+      tmin = std::min(tmin, tensions_at(pc, x, u).minCoeff());
+      VectorX xn;
+      plant.step(x, u, xn);
+      x = xn;
+    }
+    lowest[robust ? 0 : 1] = tmin;
+  }
+  EXPECT_GE(lowest[0], floor - 1e-8);  // robust: the plant's ropes at or above the floor
+  EXPECT_LT(lowest[1], floor - 0.1);   // the point guard holds the nominal model's only
+}
+
 /// The slung-load model's step and linearisation without its params(): a model of the
 /// contract that has no ropes the guard could read.
 struct ModelWithoutParams {
@@ -253,6 +415,19 @@ TEST(TensionGuard, TheMpcRefusesAFloorThatIsNotAForce) {
     o.tension_guard = bad;
     const Mpc<SlungLoadDiscrete> mpc(f.knot_model, o);
     EXPECT_FALSE(mpc.valid()) << bad;
+  }
+}
+
+TEST(TensionGuard, TheRobustMpcRefusesABoundThatIsNotAFraction) {
+  const test::MpcFixture f;
+  for (double bad : {-0.1, 1.0, std::nan("")}) {
+    MpcOptions o;
+    o.horizon = 10;
+    o.estimate_parameters = false;  // the guard checks the bounds without the estimate
+    o.payload_mass_bound = bad;
+    EXPECT_FALSE(Mpc<SlungLoadDiscrete>(f.knot_model, o).valid()) << bad;
+    o.robust_tension_guard = false;  // the point guard does not read them
+    EXPECT_TRUE(Mpc<SlungLoadDiscrete>(f.knot_model, o).valid()) << bad;
   }
 }
 

@@ -144,6 +144,7 @@ MpcSetupOptions mpc_setup_options(const io::ExperimentConfig& c) {
     mo.coarse_knot_dt = ms.coarse_knot_dt;
   }
   mo.tension_guard = c.constraints.enabled ? c.constraints.guard_tension : 0.0;
+  mo.robust_tension_guard = c.constraints.guard_robust;
   o.constraints = c.constraints.enabled;
   o.constraint_spec = constraint_spec(c);
   return o;

@@ -265,13 +265,14 @@ ExperimentConfig from_table(const toml::table& root, const std::filesystem::path
   if (const auto* t = sub(root, "", "constraints")) {
     const std::string p = "constraints.";
     check_keys(*t, p, {"enabled", "min_tension", "max_tilt_deg", "min_payload_altitude",
-                       "max_rope_beta_deg", "guard_tension"});
+                       "max_rope_beta_deg", "guard_tension", "guard_robust"});
     read(*t, p, "enabled", c.constraints.enabled);
     read(*t, p, "min_tension", c.constraints.min_tension);
     read(*t, p, "max_tilt_deg", c.constraints.max_tilt_deg);
     read(*t, p, "min_payload_altitude", c.constraints.min_payload_altitude);
     read(*t, p, "max_rope_beta_deg", c.constraints.max_rope_beta_deg);
     read(*t, p, "guard_tension", c.constraints.guard_tension);
+    read(*t, p, "guard_robust", c.constraints.guard_robust);
   }
   validate(c);
   return c;
@@ -787,6 +788,7 @@ nlohmann::json to_json(const ExperimentConfig& c) {
   j["constraints"] = {{"enabled", c.constraints.enabled},
                       {"min_tension", c.constraints.min_tension},
                       {"guard_tension", c.constraints.guard_tension},
+                      {"guard_robust", c.constraints.guard_robust},
                       {"max_tilt_deg", c.constraints.max_tilt_deg},
                       {"max_rope_beta_deg", c.constraints.max_rope_beta_deg},
                       {"min_payload_altitude",

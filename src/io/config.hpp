@@ -125,6 +125,10 @@ struct ConstraintSettings {
   /// 2026-12-21, at 0.2 N first, 0.3 N since (docs/constraints.md, "The tension guard",
   /// "The observer told the rotor lag" and "The guard at 0.3 N").
   double guard_tension = 0.3;
+  /// the guard holds its floor over the stated uncertainty's box of the payload mass and the
+  /// thrust coefficient (MpcOptions::robust_tension_guard, on since 2026-12-25); false: at
+  /// the plan's parameter estimate alone (the guard of 2026-12-22)
+  bool guard_robust = true;
 };
 
 /// Which payload reference the experiment tracks.

@@ -92,12 +92,14 @@
 // others): the last stage
 // of every command of a usable measurement (the plan's law, a stale plan's, the fallback
 // LQR's): when the command leaves a rope's model tension at the measured state below T_g,
-// tension_guard.hpp raises that quadrotor's collective thrust, its torques unchanged, until
-// the rope is at T_g (within the rotor bounds), and the call returns kLimited (counted in
+// tension_guard.hpp raises the quadrotors' collective thrusts, their torques unchanged, by the
+// least total addition that brings every rope to T_g (within the rotor bounds), and the call returns kLimited (counted in
 // stats().tension_guard_calls). The plan's floor holds at knots planned from a measurement
 // one latency old; the guard holds at every call on the current one. It is not in the
-// latency prediction (which flies the plan's law alone) and costs one tension evaluation a
-// call, three when it acts.
+// latency prediction (which flies the plan's law alone). Robust (robust_tension_guard, the
+// default): the floor holds at the four corners of the stated uncertainty's box of the
+// payload mass and the thrust coefficient about the nominal model; else at the plan's
+// parameter estimate. It costs the closed-form tensions of tension_guard.hpp a call.
 // Periodic coordinates: the measurement's angles (MeasurementCheck::periodic) are moved by
 // 2 pi n onto the branch of the plan at t (the trim before any plan) before any use (observer,
 // replan, feedback), so an estimator that reports yaw wrapped to (-pi, pi] or [0, 2 pi) is
@@ -195,8 +197,15 @@ class Mpc {
     // a model without params() has no ropes to guard: the floor is ignored there (as
     // estimate_disturbance is for a model without external forces), so that the default
     // options stay valid for every model
-    if constexpr (detail::HasParams<Model>::value)
+    if constexpr (detail::HasParams<Model>::value) {
       guard_ = Guard(model.params(), options.tension_guard);
+      if (options.robust_tension_guard && options.tension_guard > 0.0) {
+        auto fraction = [](double b) { return std::isfinite(b) && b >= 0.0 && b < 1.0; };
+        valid_ = valid_ && fraction(options.payload_mass_bound) &&
+                 fraction(options.k_thrust_bound);
+        guard_.set_uncertainty({options.payload_mass_bound, options.k_thrust_bound});
+      }
+    }
     for (int i = 0; i < 3; ++i) ex_.plans.slot(i).assign(replanner_.solver().horizon());
     const double every = options.replan_period / options.control_dt;  // range-checked
     replan_every_ =
@@ -369,9 +378,12 @@ class Mpc {
   ControlStatus guard(InputVec& u, ControlStatus s) noexcept {
     if constexpr (detail::HasParams<Model>::value) {
       if (!guard_.enabled()) return s;
-      // the model the plan in force was solved on (its parameter estimate; the nominal
-      // model before any plan)
-      guard_.set_factors(ex_.plans.has_front() ? ex_.plans.front().factors : ParameterFactors{});
+      // robust: the box of the stated uncertainty about the nominal model (set at
+      // construction); else the model the plan in force was solved on (its parameter
+      // estimate; the nominal model before any plan)
+      if (!options_.robust_tension_guard)
+        guard_.set_factors(ex_.plans.has_front() ? ex_.plans.front().factors
+                                                 : ParameterFactors{});
       if (!guard_.apply(xu_, u, law().lo, law().hi).acted) return s;
       ++stats_.tension_guard_calls;
       return s == ControlStatus::kOk ? ControlStatus::kLimited : s;

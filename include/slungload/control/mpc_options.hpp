@@ -140,12 +140,22 @@ struct MpcOptions {
   /// [N] the rope-tension guard's floor (tension_guard.hpp; models with params(), ignored for
   /// other models, which have no ropes, so that the default stays valid for them): every
   /// feedback call whose command leaves a rope's model tension at the measured state below
-  /// it raises that quadrotor's collective thrust to bring it there. 0: off. On since
+  /// raises the collective thrusts by the least total addition that brings it there (at every
+  /// corner of the stated uncertainty's box with robust_tension_guard). 0: off. On since
   /// 2026-12-21, with the observer told the rotor lag (0 before: with the observer told no
   /// lag it did not help on seed 5); 0.2 N at first, then 0.3 N (three quarters of the plans'
   /// floor), chosen on seeds 1, 2, 5 and 7 with 8 ms latency: 1193/1200 flights and a
   /// lowest tension of 0.204 N, against 1194/1200 and 0.148 N at 0.2 N. README "Taut ropes".
   double tension_guard = 0.3;
+  /// The guard holds its floor over the box of the stated uncertainty about the nominal
+  /// model (every payload-mass factor in 1 +- payload_mass_bound and thrust factor in
+  /// 1 +- k_thrust_bound, at the box's four corners; the bounds in [0, 1) as above, checked
+  /// here whether or not the estimate is on) instead of at the plan's parameter estimate
+  /// alone. On since 2026-12-25: the lowest tension of the held-out seed 10 (0.146 N) was in
+  /// the first 8 ms of a flight with a light payload and weak rotors, flown before any plan
+  /// and any estimate on the nominal model (README "Taut ropes"). false: the point model of
+  /// the plan in force (the nominal one before any plan), the guard of 2026-12-22.
+  bool robust_tension_guard = true;
 };
 
 namespace detail {

@@ -3,34 +3,52 @@
 // control rate and on the current measurement, beside the plan's tension constraint (which
 // holds at the knots of a plan planned from a measurement one latency old).
 //
-// At a state x the model's rope tensions are affine in the squared rotor speeds: the rotor
-// force and torque of eq. (4) are linear in w_j = omega_j^2, the accelerations linear in them
-// (M qddot = f), and T_k = rho_k . (F_k - m_k g E3 - m_k xi_Q_ddot) (model.hpp rope_tensions).
-// A collective change d_k added to all four w_j of quadrotor k adds 4 kF d_k along its body
-// z and nothing to its torque (roll and pitch cancel in pairs, yaw in the alternating sum) or
-// to the paper's hub forces (differences of w). So, exactly,
-//   T(d) = T(u) + G d,   G = [dT/dd_1, dT/dd_2]  (2 x 2, from two more evaluations),
-// and the guard, when some T_k(u) < T_g (the guard's floor), flies
+// Tensions in closed form. With xi_Q,k = xi_P + L_k rho_k (|rho_k| = 1), quadrotor k's
+// Newton equation m_k xi_Q,k'' = F_k - m_k g E3 - T_k rho_k, the payload's
+// m_P xi_P'' = -m_P g E3 + sum_j T_j rho_j, and the rope's rho_k . rho_k'' = -|rho_k'|^2, the
+// projection of xi_Q,k'' - xi_P'' = L_k rho_k'' on rho_k gives (gravity cancels)
+//   T_k (1/m_k + 1/m_P) + (rho_k . rho_j / m_P) T_j = rho_k . F_k / m_k + L_k |rho_k'|^2,
+// a 2 x 2 system A(m_P) T = b(kF, u): the model's tensions (model.hpp rope_tensions, the same
+// mechanics through the 13 x 13 mass matrix; test_tension_guard checks the two agree) without
+// the mass matrix or the attitude. F_k = kF (sum_j w_j) z_k + the paper's hub forces (kM,
+// eq. 4), w_j = omega_j^2, z_k the body z axis.
+// A collective change d_k added to all four w_j of quadrotor k adds 4 kF d_k z_k to F_k and
+// nothing to its torque (roll and pitch cancel in pairs, yaw in the alternating sum) or to
+// the hub forces (differences of w). So, exactly,
+//   T(d) = T(u) + G d,   G = A^-1 diag(4 kF rho_k . z_k / m_k).
+// Robust (set_uncertainty): the floor is held at every corner of the box of the payload-mass
+// and thrust factors (centre set_factors(), half-widths set_uncertainty(); a point by
+// default). T is linear in kF at a fixed m_P, so the thrust's extremes are at its ends; along
+// m_P it is a ratio of low-order polynomials that the test finds monotone on the box at
+// random states, so the four corners stand for the box.
+// The guard, when some corner's T_k(u) < T_g (the guard's floor), flies
 //   omega_j <- sqrt(omega_j^2 + d_k)   for the rotors j of quadrotor k,
-// with d >= 0 the smallest collective additions that bring every rope to T_g:
-//   - the ropes below T_g: d_k = (T_g - T_k) / G_kk on their own quadrotor (G_kk > 0: thrust
-//     along the rope pulls it taut), and when the addition drags the other rope below T_g,
-//     the 2 x 2 system G d = T_g - T for both;
+// with d >= 0 collective additions that bring every rope to T_g at every corner, the rows
+// G_c d >= T_g - T_c of the corners c:
+//   - each rope below T_g gets its own quadrotor's addition, the largest its corners ask
+//     (d_k = max_c (T_g - T_c,k) / G_c,kk: the smallest for that rope alone);
+//   - when those drag a rope below T_g at a corner (the ropes' coupling, G_c,kj, is mostly
+//     negative: one quadrotor's pull unloads the other rope), the least total addition
+//     d_1 + d_2 that meets every row instead: a linear programme in two variables, solved
+//     exactly at the vertices of its rows and the axes; with none (the additions fight
+//     beyond d >= 0) the first d stays;
+//   - a rope whose own quadrotor's thrust does not raise it at a corner (G_kk <= 0: tilted
+//     past the rope) gives no row (that quadrotor cannot pull it taut);
 //   - each d_k within its rotors' upper bound (d_k <= min_j hi_j^2 - omega_j^2, >= 0);
-//   - a quadrotor whose thrust does not raise its rope's tension (G_kk <= 0: tilted past the
-//     rope) is left alone, as is everything when the evaluation is not finite.
+//   - nothing changes when the evaluation is not finite.
 // The attitude command of the plan's law is kept: only the collective thrust changes.
-// Cost: one evaluation of the model's accelerations and tensions per call (three when the
-// guard acts); no allocation, no exception. The model is the nominal one with the parameter
-// factors of set_factors() (the MPC passes its plan's estimate of the payload mass and the
-// thrust coefficient), without the disturbance force estimate (that is the replanner's).
+// Cost: the rope geometry and the body z axes (the trigonometry of five angles a quadrotor),
+// then a few dozen flops a corner; no allocation, no exception. The model is the nominal one
+// with the factors (the MPC: the box of its stated uncertainty about the nominal, or the
+// plan's estimate as a point, MpcOptions::robust_tension_guard), without the disturbance
+// force estimate (that is the replanner's).
 #include <algorithm>
 #include <cmath>
 #include <limits>
 
 #include <Eigen/Core>
 
-#include "slungload/model/model.hpp"
+#include "slungload/model/kinematics.hpp"
 #include "slungload/model/params.hpp"
 #include "slungload/model/state.hpp"
 
@@ -39,8 +57,42 @@ namespace slungload {
 /// What the guard did at one call.
 struct TensionGuardResult {
   bool acted = false;      ///< the command was changed
-  double tension_min = 0;  ///< the lowest model tension at the command before the guard [N]
+  double tension_min = 0;  ///< the lowest tension at the command before the guard, over the box [N]
 };
+
+namespace detail {
+/// min d_1 + d_2 over d >= 0 with a_i . d >= b_i (i < n), exactly at the vertices of the rows
+/// and the axes (two variables: the optimum of a feasible programme is at one of them, and
+/// the objective is bounded below by 0). False when no vertex is feasible.
+template <typename S>
+bool least_collective(const S (*a)[2], const S* b, int n, S tol, S& d0, S& d1) noexcept {
+  S best = std::numeric_limits<S>::infinity();
+  auto feasible = [&](S x, S y) {
+    if (!(x >= S(0) && y >= S(0))) return false;
+    for (int i = 0; i < n; ++i)
+      if (a[i][0] * x + a[i][1] * y < b[i] - tol * (S(1) + std::abs(b[i]))) return false;
+    return true;
+  };
+  auto consider = [&](S x, S y) {
+    if (std::isfinite(x) && std::isfinite(y) && x + y < best && feasible(x, y)) {
+      best = x + y;
+      d0 = x;
+      d1 = y;
+    }
+  };
+  consider(S(0), S(0));
+  for (int i = 0; i < n; ++i) {
+    if (a[i][0] > S(0)) consider(b[i] / a[i][0], S(0));  // row i with d_1 = 0
+    if (a[i][1] > S(0)) consider(S(0), b[i] / a[i][1]);  // row i with d_0 = 0
+    for (int j = i + 1; j < n; ++j) {
+      const S det = a[i][0] * a[j][1] - a[i][1] * a[j][0];
+      if (!(std::abs(det) > S(0))) continue;
+      consider((b[i] * a[j][1] - a[i][1] * b[j]) / det, (a[i][0] * b[j] - b[i] * a[j][0]) / det);
+    }
+  }
+  return best < std::numeric_limits<S>::infinity();
+}
+}  // namespace detail
 
 /// The guard on the slung-load model of scalar S (see the top). floor <= 0: off.
 template <typename S>
@@ -48,28 +100,55 @@ class TensionGuard {
  public:
   using StateVec = VecX<S>;
   using InputVec = VecU<S>;
+  using Vec2 = Eigen::Matrix<S, 2, 1>;
+  static constexpr int kMaxCorners = 4;
 
   TensionGuard() = default;
-  TensionGuard(const Params& params, double floor)
-      : nominal_(params), params_(params), floor_(floor) {}
+  TensionGuard(const Params& params, double floor) : nominal_(params), floor_(floor) {
+    update_corners();
+  }
 
-  /// The model the guard evaluates: the nominal parameters with the factors of a parameter
+  /// The centre of the guard's model: the nominal parameters with the factors of a parameter
   /// estimate (the plan's, mpc_plan.hpp). Cheap when they did not change.
   void set_factors(const ParameterFactors& f) noexcept {
     if (f.payload_mass == factors_.payload_mass && f.k_thrust == factors_.k_thrust) return;
     factors_ = f;
-    params_ = scaled(nominal_, f);
+    update_corners();
+  }
+
+  /// Half-widths of the box of factors about the centre over which the floor is held (each
+  /// >= 0; {0, 0}, the default: the centre alone). Corners below a factor of 0.01 are moved
+  /// there (a mass or a thrust is positive).
+  void set_uncertainty(const ParameterFactors& half_width) noexcept {
+    width_.payload_mass = std::isfinite(half_width.payload_mass) ? std::max(0.0, half_width.payload_mass) : 0.0;
+    width_.k_thrust = std::isfinite(half_width.k_thrust) ? std::max(0.0, half_width.k_thrust) : 0.0;
+    update_corners();
   }
 
   bool enabled() const noexcept { return floor_ > 0.0; }
   double floor() const noexcept { return floor_; }
+  int corners() const noexcept { return n_corners_; }
 
-  /// The model's tensions at (x, u) (the nominal model with set_factors()' factors, no
-  /// external forces).
-  void tensions(const StateVec& x, const InputVec& u, Eigen::Matrix<S, 2, 1>& T) const noexcept {
-    VecQ<S> q, qd, qdd;
-    split_state<StateVec, S>(x, q, qd);
-    accelerations_and_tensions<S>(params_, q, qd, u, qdd, T);
+  /// The closed-form tensions at (x, u) of the model with the centre's factors (no external
+  /// forces; see the top).
+  void tensions(const StateVec& x, const InputVec& u, Vec2& T) const noexcept {
+    Terms t;
+    terms(x, u, t);
+    Corner c;
+    corner_at(t, factors_.payload_mass, factors_.k_thrust, c);
+    T = c.T;
+  }
+
+  /// The lowest closed-form tension of each rope over the box's corners at (x, u).
+  void tensions_min(const StateVec& x, const InputVec& u, Vec2& T) const noexcept {
+    Terms t;
+    terms(x, u, t);
+    T.setConstant(std::numeric_limits<S>::infinity());
+    for (int c = 0; c < n_corners_; ++c) {
+      Corner k;
+      corner_at(t, pm_[c], kt_[c], k);
+      T = T.cwiseMin(k.T);
+    }
   }
 
   /// Filters u in place (within [lo, hi]); see the top.
@@ -77,50 +156,54 @@ class TensionGuard {
                            const InputVec& hi) const noexcept {
     TensionGuardResult r;
     if (!enabled()) return r;
-    VecQ<S> q, qd, qdd;
-    split_state<StateVec, S>(x, q, qd);
-    Eigen::Matrix<S, 2, 1> T0;
-    accelerations_and_tensions<S>(params_, q, qd, u, qdd, T0);
-    if (!T0.allFinite()) return r;
-    r.tension_min = static_cast<double>(T0.minCoeff());
-    const S Tg = static_cast<S>(floor_);
-    if (!(T0(0) < Tg || T0(1) < Tg)) return r;
-    // G by two collective additions of `probe` rad^2/s^2 (exact: T is affine in d)
-    const S probe = S(1e4);
-    Eigen::Matrix<S, 2, 2> G;
-    S room[kNumQuads];
-    for (int k = 0; k < kNumQuads; ++k) {
-      InputVec up = u;
-      S top = std::numeric_limits<S>::infinity();
-      for (int j = 0; j < kRotorsPerQuad; ++j) {
-        const int i = u_rotor(k, j);
-        up(i) = std::sqrt(u(i) * u(i) + probe);
-        top = std::min(top, hi(i) * hi(i) - u(i) * u(i));
-      }
-      room[k] = std::max(S(0), top);
-      Eigen::Matrix<S, 2, 1> Tk;
-      accelerations_and_tensions<S>(params_, q, qd, up, qdd, Tk);
-      G.col(k) = (Tk - T0) / probe;
+    Terms t;
+    terms(x, u, t);
+    Corner cs[kMaxCorners];
+    S tmin = std::numeric_limits<S>::infinity();
+    for (int c = 0; c < n_corners_; ++c) {
+      corner_at(t, pm_[c], kt_[c], cs[c]);
+      if (!(cs[c].T.allFinite() && cs[c].G.allFinite())) return r;
+      tmin = std::min(tmin, cs[c].T.minCoeff());
     }
-    if (!G.allFinite()) return r;
-    const Eigen::Matrix<S, 2, 1> need = (Eigen::Matrix<S, 2, 1>::Constant(Tg) - T0);
-    Eigen::Matrix<S, 2, 1> d = Eigen::Matrix<S, 2, 1>::Zero();
-    for (int k = 0; k < kNumQuads; ++k)
-      if (need(k) > S(0) && G(k, k) > S(0)) d(k) = need(k) / G(k, k);
-    Eigen::Matrix<S, 2, 1> T1 = T0 + G * d;
-    if ((T1(0) < Tg && G(0, 0) > S(0)) || (T1(1) < Tg && G(1, 1) > S(0))) {
-      // both ropes: G d = T_g - T0, when it asks for additions only
-      const S det = G(0, 0) * G(1, 1) - G(0, 1) * G(1, 0);
-      if (std::abs(det) > S(0)) {
-        Eigen::Matrix<S, 2, 1> d2;
-        d2(0) = (G(1, 1) * need(0) - G(0, 1) * need(1)) / det;
-        d2(1) = (G(0, 0) * need(1) - G(1, 0) * need(0)) / det;
-        if (d2(0) >= S(0) && d2(1) >= S(0)) d = d2;
+    r.tension_min = static_cast<double>(tmin);
+    const S Tg = static_cast<S>(floor_);
+    if (!(tmin < Tg)) return r;
+    // the rows of every corner's ropes that their own quadrotor can raise
+    S a[2 * kMaxCorners][2], b[2 * kMaxCorners];
+    int n = 0;
+    for (int c = 0; c < n_corners_; ++c)
+      for (int k = 0; k < kNumQuads; ++k) {
+        if (!(cs[c].G(k, k) > S(0))) continue;
+        a[n][0] = cs[c].G(k, 0);
+        a[n][1] = cs[c].G(k, 1);
+        b[n] = Tg - cs[c].T(k);
+        ++n;
       }
+    // each rope below the floor by its own quadrotor, the largest addition over the corners
+    S d[kNumQuads] = {S(0), S(0)};
+    for (int c = 0; c < n_corners_; ++c)
+      for (int k = 0; k < kNumQuads; ++k)
+        if (cs[c].G(k, k) > S(0) && cs[c].T(k) < Tg)
+          d[k] = std::max(d[k], (Tg - cs[c].T(k)) / cs[c].G(k, k));
+    // when that drags a rope below the floor at a corner, the least total addition that
+    // meets every row (kept as it is when there is none)
+    const S tol = S(64) * std::numeric_limits<S>::epsilon();
+    bool meets = true;
+    for (int i = 0; i < n; ++i)
+      meets = meets && a[i][0] * d[0] + a[i][1] * d[1] >= b[i] - tol * (S(1) + std::abs(b[i]));
+    S e0 = S(0), e1 = S(0);
+    if (!meets && detail::least_collective<S>(a, b, n, tol, e0, e1)) {
+      d[0] = e0;
+      d[1] = e1;
     }
     bool changed = false;
     for (int k = 0; k < kNumQuads; ++k) {
-      const S dk = std::min(d(k), room[k]);
+      S top = std::numeric_limits<S>::infinity();
+      for (int j = 0; j < kRotorsPerQuad; ++j) {
+        const int i = u_rotor(k, j);
+        top = std::min(top, hi(i) * hi(i) - u(i) * u(i));
+      }
+      const S dk = std::min(d[k], std::max(S(0), top));
       if (!(dk > S(0))) continue;
       for (int j = 0; j < kRotorsPerQuad; ++j) {
         const int i = u_rotor(k, j);
@@ -133,9 +216,91 @@ class TensionGuard {
   }
 
  private:
+  /// What the corners share at (x, u): per quadrotor rho, m, L |rho'|^2, rho . z, the thrust
+  /// sum of w and rho . (hub forces).
+  struct Terms {
+    Vec3<S> rho[kNumQuads];
+    S inv_m[kNumQuads];
+    S centripetal[kNumQuads];  ///< L |rho'|^2
+    S rho_z[kNumQuads];        ///< rho . z (body z axis)
+    S wsum[kNumQuads];         ///< sum_j omega_j^2
+    S rho_hub[kNumQuads];      ///< rho . hub force [N]
+  };
+  struct Corner {
+    Vec2 T;
+    Eigen::Matrix<S, 2, 2> G;
+  };
+
+  void terms(const StateVec& x, const InputVec& u, Terms& t) const noexcept {
+    using std::cos;
+    using std::sin;
+    const S km = cst<S>(nominal_.k_moment);
+    for (int k = 0; k < kNumQuads; ++k) {
+      const int a = qi::alpha(k), e = qi::eta(k);
+      const S al = x(x_pos(a)), be = x(x_pos(a + 1));
+      const S sa = sin(al), ca = cos(al), sb = sin(be), cb = cos(be);
+      const Vec3<S> rho(-sb, -ca * cb, sa * cb), d_a(S(0), sa * cb, ca * cb),
+          d_b(-cb, ca * sb, -sa * sb);
+      const Vec3<S> rd = d_a * x(x_vel(a)) + d_b * x(x_vel(a + 1));
+      const S L = cst<S>(nominal_.quad[k].rope_length);
+      t.rho[k] = rho;
+      t.inv_m[k] = S(1) / cst<S>(nominal_.quad[k].mass);
+      t.centripetal[k] = L * rd.squaredNorm();
+      const Mat3<S> R = rotation<S>(x(x_pos(e)), x(x_pos(e + 1)), x(x_pos(e + 2)));
+      const int o = u_rotor(k, 0);
+      const S w1 = u(o) * u(o), w2 = u(o + 1) * u(o + 1), w3 = u(o + 2) * u(o + 2),
+              w4 = u(o + 3) * u(o + 3);
+      t.wsum[k] = w1 + w2 + w3 + w4;
+      t.rho_z[k] = rho.dot(R.col(2));
+      t.rho_hub[k] = nominal_.drag_model == RotorDragModel::kPaperHubForces
+                         ? rho.dot(R.col(0) * (km * (w2 - w4)) + R.col(1) * (km * (w1 - w3)))
+                         : S(0);
+    }
+  }
+
+  void corner_at(const Terms& t, double payload_factor, double thrust_factor,
+                 Corner& c) const noexcept {
+    const S inv_mp = S(1) / cst<S>(nominal_.payload_mass * payload_factor);
+    const S kf = cst<S>(nominal_.k_thrust * thrust_factor);
+    const S cc = t.rho[0].dot(t.rho[1]) * inv_mp;
+    const S a00 = t.inv_m[0] + inv_mp, a11 = t.inv_m[1] + inv_mp;
+    const S det = a00 * a11 - cc * cc;
+    Vec2 bb;
+    S g[kNumQuads];
+    for (int k = 0; k < kNumQuads; ++k) {
+      bb(k) = (kf * t.wsum[k] * t.rho_z[k] + t.rho_hub[k]) * t.inv_m[k] + t.centripetal[k];
+      g[k] = S(4) * kf * t.rho_z[k] * t.inv_m[k];
+    }
+    // A^-1 = [a11, -cc; -cc, a00] / det (A is positive definite: |rho_0 . rho_1| <= 1)
+    c.T(0) = (a11 * bb(0) - cc * bb(1)) / det;
+    c.T(1) = (a00 * bb(1) - cc * bb(0)) / det;
+    c.G(0, 0) = a11 * g[0] / det;
+    c.G(0, 1) = -cc * g[1] / det;
+    c.G(1, 0) = -cc * g[0] / det;
+    c.G(1, 1) = a00 * g[1] / det;
+  }
+
+  void update_corners() noexcept {
+    const double p0 = factors_.payload_mass, k0 = factors_.k_thrust;
+    const double wp = width_.payload_mass, wk = width_.k_thrust;
+    const int np = wp > 0.0 ? 2 : 1, nk = wk > 0.0 ? 2 : 1;
+    n_corners_ = 0;
+    for (int i = 0; i < np; ++i)
+      for (int j = 0; j < nk; ++j) {
+        const double pm = np == 1 ? p0 : (i == 0 ? p0 - wp : p0 + wp);
+        const double kt = nk == 1 ? k0 : (j == 0 ? k0 - wk : k0 + wk);
+        pm_[n_corners_] = std::max(0.01, pm);
+        kt_[n_corners_] = std::max(0.01, kt);
+        ++n_corners_;
+      }
+  }
+
   Params nominal_{};
-  Params params_{};  ///< nominal_ with factors_
   ParameterFactors factors_{};
+  ParameterFactors width_{0.0, 0.0};
+  double pm_[kMaxCorners] = {1.0, 1.0, 1.0, 1.0};
+  double kt_[kMaxCorners] = {1.0, 1.0, 1.0, 1.0};
+  int n_corners_ = 1;
   double floor_ = 0.0;
 };
 
