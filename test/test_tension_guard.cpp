@@ -179,6 +179,12 @@ TEST(TensionGuard, ClosedFormTensionsAreTheModels) {
       g.tensions(x, u, T);
       const Vec2 T_model = tensions_at(scaled(p, f), x, u);
       EXPECT_LT((T - T_model).norm(), 1e-10 * (1.0 + T_model.norm())) << trial;
+      // factors that are not finite and positive are ignored: the centre stays
+      g.set_factors({std::nan(""), 1.0});
+      g.set_factors({1.0, -1.0});
+      Vec2 T_kept;
+      g.tensions(x, u, T_kept);
+      EXPECT_EQ(T_kept, T) << trial;
       TensionGuard<float> gf(p, 0.3);
       gf.set_factors(f);
       Eigen::Vector2f Tf;
@@ -199,6 +205,10 @@ TEST(TensionGuard, TheBoxCornersBoundTheTensionsAndTheRobustGuardHoldsOverTheBox
     VectorU u;
     random_point(rng, x, u);
     TensionGuard<double> g(p, 0.0);
+    g.set_uncertainty({0.3, 0.0});  // a width of 0: that factor's centre alone
+    EXPECT_EQ(g.corners(), 2);
+    g.set_uncertainty({0.0, 0.0});
+    EXPECT_EQ(g.corners(), 1);
     g.set_uncertainty(width);
     ASSERT_EQ(g.corners(), 4);
     Vec2 Tc;
@@ -236,6 +246,12 @@ TEST(TensionGuard, TheBoxCornersBoundTheTensionsAndTheRobustGuardHoldsOverTheBox
         lowest = std::min(lowest,
                           tensions_at(scaled(p, {0.7 + 0.06 * i, 0.9 + 0.02 * j}), x, v).minCoeff());
     EXPECT_GE(lowest, floor - 1e-8) << trial;
+    // the float instance raises the same rotors by the same amount, to float's rounding
+    TensionGuard<float> gf(p, floor);
+    gf.set_uncertainty(width);
+    VecU<float> vf = u.cast<float>();
+    EXPECT_TRUE(gf.apply(x.cast<float>(), vf, lo.cast<float>(), hi.cast<float>()).acted) << trial;
+    EXPECT_LT((vf.cast<double>() - v).cwiseAbs().maxCoeff(), 0.5) << trial;  // rad/s
     // one quadrotor raised: no more than its rope needs at its worst corner
     if ((v.segment<4>(0) != u.segment<4>(0)) != (v.segment<4>(4) != u.segment<4>(4)))
       EXPECT_LT(lowest, floor + 1e-6) << trial;
@@ -420,15 +436,16 @@ TEST(TensionGuard, TheMpcRefusesAFloorThatIsNotAForce) {
 
 TEST(TensionGuard, TheRobustMpcRefusesABoundThatIsNotAFraction) {
   const test::MpcFixture f;
-  for (double bad : {-0.1, 1.0, std::nan("")}) {
-    MpcOptions o;
-    o.horizon = 10;
-    o.estimate_parameters = false;  // the guard checks the bounds without the estimate
-    o.payload_mass_bound = bad;
-    EXPECT_FALSE(Mpc<SlungLoadDiscrete>(f.knot_model, o).valid()) << bad;
-    o.robust_tension_guard = false;  // the point guard does not read them
-    EXPECT_TRUE(Mpc<SlungLoadDiscrete>(f.knot_model, o).valid()) << bad;
-  }
+  for (int which = 0; which < 2; ++which)
+    for (double bad : {-0.1, 1.0, std::nan("")}) {
+      MpcOptions o;
+      o.horizon = 10;
+      o.estimate_parameters = false;  // the guard checks the bounds without the estimate
+      (which == 0 ? o.payload_mass_bound : o.k_thrust_bound) = bad;
+      EXPECT_FALSE(Mpc<SlungLoadDiscrete>(f.knot_model, o).valid()) << which << " " << bad;
+      o.robust_tension_guard = false;  // the point guard does not read them
+      EXPECT_TRUE(Mpc<SlungLoadDiscrete>(f.knot_model, o).valid()) << which << " " << bad;
+    }
 }
 
 }  // namespace

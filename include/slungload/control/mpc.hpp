@@ -92,8 +92,9 @@
 // others): the last stage
 // of every command of a usable measurement (the plan's law, a stale plan's, the fallback
 // LQR's): when the command leaves a rope's model tension at the measured state below T_g,
-// tension_guard.hpp raises the quadrotors' collective thrusts, their torques unchanged, by the
-// least total addition that brings every rope to T_g (within the rotor bounds), and the call returns kLimited (counted in
+// tension_guard.hpp raises the collective thrust of each low rope's quadrotor, the torques
+// unchanged, until the rope is at T_g (the least total addition of both when that drags the
+// other rope under; within the rotor bounds), and the call returns kLimited (counted in
 // stats().tension_guard_calls). The plan's floor holds at knots planned from a measurement
 // one latency old; the guard holds at every call on the current one. It is not in the
 // latency prediction (which flies the plan's law alone). Robust (robust_tension_guard, the

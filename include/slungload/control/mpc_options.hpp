@@ -140,8 +140,9 @@ struct MpcOptions {
   /// [N] the rope-tension guard's floor (tension_guard.hpp; models with params(), ignored for
   /// other models, which have no ropes, so that the default stays valid for them): every
   /// feedback call whose command leaves a rope's model tension at the measured state below
-  /// raises the collective thrusts by the least total addition that brings it there (at every
-  /// corner of the stated uncertainty's box with robust_tension_guard). 0: off. On since
+  /// raises that rope's quadrotor's collective thrust to bring it there (both quadrotors' when
+  /// that drags the other rope under; at every corner of the stated uncertainty's box with
+  /// robust_tension_guard). 0: off. On since
   /// 2026-12-21, with the observer told the rotor lag (0 before: with the observer told no
   /// lag it did not help on seed 5); 0.2 N at first, then 0.3 N (three quarters of the plans'
   /// floor), chosen on seeds 1, 2, 5 and 7 with 8 ms latency: 1193/1200 flights and a

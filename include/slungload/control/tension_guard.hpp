@@ -10,7 +10,7 @@
 //   T_k (1/m_k + 1/m_P) + (rho_k . rho_j / m_P) T_j = rho_k . F_k / m_k + L_k |rho_k'|^2,
 // a 2 x 2 system A(m_P) T = b(kF, u): the model's tensions (model.hpp rope_tensions, the same
 // mechanics through the 13 x 13 mass matrix; test_tension_guard checks the two agree) without
-// the mass matrix or the attitude. F_k = kF (sum_j w_j) z_k + the paper's hub forces (kM,
+// the mass matrix or the attitude dynamics (the attitude enters through R alone). F_k = kF (sum_j w_j) z_k + the paper's hub forces (kM,
 // eq. 4), w_j = omega_j^2, z_k the body z axis.
 // A collective change d_k added to all four w_j of quadrotor k adds 4 kF d_k z_k to F_k and
 // nothing to its torque (roll and pitch cancel in pairs, yaw in the alternating sum) or to
@@ -18,9 +18,12 @@
 //   T(d) = T(u) + G d,   G = A^-1 diag(4 kF rho_k . z_k / m_k).
 // Robust (set_uncertainty): the floor is held at every corner of the box of the payload-mass
 // and thrust factors (centre set_factors(), half-widths set_uncertainty(); a point by
-// default). T is linear in kF at a fixed m_P, so the thrust's extremes are at its ends; along
-// m_P it is a ratio of low-order polynomials that the test finds monotone on the box at
-// random states, so the four corners stand for the box.
+// default). The four corners stand for the box wherever their tensions are positive: at a
+// fixed m_P, T is affine in kF, so its extremes are at the thrust's ends; along s = 1/m_P,
+// T_k = N_k(s) / D(s) with N_k linear (positive at both ends, so on the whole interval) and
+// D = (1/m_1 + s)(1/m_2 + s) - c^2 s^2 > 0 convex (D'' = 2 (1 - c^2) >= 0), so at a
+// stationary point T'' = -N D'' / D^2 <= 0: no interior minimum, the lowest at an end
+// (test_tension_guard also checks it against a grid of the box).
 // The guard, when some corner's T_k(u) < T_g (the guard's floor), flies
 //   omega_j <- sqrt(omega_j^2 + d_k)   for the rotors j of quadrotor k,
 // with d >= 0 collective additions that bring every rope to T_g at every corner, the rows
@@ -33,8 +36,10 @@
 //     exactly at the vertices of its rows and the axes; with none (the additions fight
 //     beyond d >= 0) the first d stays;
 //   - a rope whose own quadrotor's thrust does not raise it at a corner (G_kk <= 0: tilted
-//     past the rope) gives no row (that quadrotor cannot pull it taut);
-//   - each d_k within its rotors' upper bound (d_k <= min_j hi_j^2 - omega_j^2, >= 0);
+//     past the rope) gives no row: that quadrotor cannot pull it taut, and the guard does not
+//     protect it (the other's addition may unload it further);
+//   - each d_k within its rotors' upper bound (d_k <= min_j hi_j^2 - omega_j^2, >= 0), clamped
+//     after the choice of d (a clamped quadrotor's rope may stay below T_g);
 //   - nothing changes when the evaluation is not finite.
 // The attitude command of the plan's law is kept: only the collective thrust changes.
 // Cost: the rope geometry and the body z axes (the trigonometry of five angles a quadrotor),
@@ -110,7 +115,11 @@ class TensionGuard {
 
   /// The centre of the guard's model: the nominal parameters with the factors of a parameter
   /// estimate (the plan's, mpc_plan.hpp). Cheap when they did not change.
+  /// Factors that are not finite and positive are ignored (the centre stays).
   void set_factors(const ParameterFactors& f) noexcept {
+    if (!(std::isfinite(f.payload_mass) && f.payload_mass > 0.0 && std::isfinite(f.k_thrust) &&
+          f.k_thrust > 0.0))
+      return;
     if (f.payload_mass == factors_.payload_mass && f.k_thrust == factors_.k_thrust) return;
     factors_ = f;
     update_corners();
