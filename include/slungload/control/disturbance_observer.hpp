@@ -123,7 +123,6 @@ class DisturbanceObserver {
   DisturbanceObserver(const Params& params, const DisturbanceObserverOptions& options)
       : nominal_(params), params_(params), options_(options) {
     const auto positive = [](double v) { return std::isfinite(v) && v > 0.0; };
-    const auto fraction = [](double v) { return std::isfinite(v) && v >= 0.0 && v < 1.0; };
     valid_ = positive(options.time_constant) && positive(options.max_force) &&
              positive(options.max_interval) && options.delay_steps >= 0 &&
              options.delay_steps <= kMaxObserverDelaySteps &&
@@ -135,7 +134,8 @@ class DisturbanceObserver {
                positive(options.parameter_window) && positive(options.parameter_noise_density) &&
                std::isfinite(options.parameter_warmup) && options.parameter_warmup >= 0.0 &&
                positive(options.parameter_apply_time_constant) &&
-               fraction(options.payload_mass_bound) && fraction(options.k_thrust_bound);
+               valid_factor_bound(options.payload_mass_bound) &&
+               valid_factor_bound(options.k_thrust_bound);
     reset();
   }
 

@@ -201,9 +201,8 @@ class Mpc {
     if constexpr (detail::HasParams<Model>::value) {
       guard_ = Guard(model.params(), options.tension_guard);
       if (options.robust_tension_guard && options.tension_guard > 0.0) {
-        auto fraction = [](double b) { return std::isfinite(b) && b >= 0.0 && b < 1.0; };
-        valid_ = valid_ && fraction(options.payload_mass_bound) &&
-                 fraction(options.k_thrust_bound);
+        valid_ = valid_ && valid_factor_bound(options.payload_mass_bound) &&
+                 valid_factor_bound(options.k_thrust_bound);
         guard_.set_uncertainty({options.payload_mass_bound, options.k_thrust_bound});
       }
     }

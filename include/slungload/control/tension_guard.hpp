@@ -54,6 +54,7 @@
 #include <Eigen/Core>
 
 #include "slungload/model/kinematics.hpp"
+#include "slungload/model/model.hpp"
 #include "slungload/model/params.hpp"
 #include "slungload/model/state.hpp"
 
@@ -66,20 +67,23 @@ struct TensionGuardResult {
 };
 
 namespace detail {
+/// a . d >= b for every row i < n, to the tolerance tol (relative to 1 + |b_i|).
+template <typename S>
+bool meets_rows(const S (*a)[2], const S* b, int n, S tol, S x, S y) noexcept {
+  for (int i = 0; i < n; ++i)
+    if (a[i][0] * x + a[i][1] * y < b[i] - tol * (S(1) + std::abs(b[i]))) return false;
+  return true;
+}
+
 /// min d_1 + d_2 over d >= 0 with a_i . d >= b_i (i < n), exactly at the vertices of the rows
 /// and the axes (two variables: the optimum of a feasible programme is at one of them, and
 /// the objective is bounded below by 0). False when no vertex is feasible.
 template <typename S>
 bool least_collective(const S (*a)[2], const S* b, int n, S tol, S& d0, S& d1) noexcept {
   S best = std::numeric_limits<S>::infinity();
-  auto feasible = [&](S x, S y) {
-    if (!(x >= S(0) && y >= S(0))) return false;
-    for (int i = 0; i < n; ++i)
-      if (a[i][0] * x + a[i][1] * y < b[i] - tol * (S(1) + std::abs(b[i]))) return false;
-    return true;
-  };
   auto consider = [&](S x, S y) {
-    if (std::isfinite(x) && std::isfinite(y) && x + y < best && feasible(x, y)) {
+    if (std::isfinite(x) && std::isfinite(y) && x >= S(0) && y >= S(0) && x + y < best &&
+        meets_rows(a, b, n, tol, x, y)) {
       best = x + y;
       d0 = x;
       d1 = y;
@@ -197,11 +201,9 @@ class TensionGuard {
     // when that drags a rope below the floor at a corner, the least total addition that
     // meets every row (kept as it is when there is none)
     const S tol = S(64) * std::numeric_limits<S>::epsilon();
-    bool meets = true;
-    for (int i = 0; i < n; ++i)
-      meets = meets && a[i][0] * d[0] + a[i][1] * d[1] >= b[i] - tol * (S(1) + std::abs(b[i]));
     S e0 = S(0), e1 = S(0);
-    if (!meets && detail::least_collective<S>(a, b, n, tol, e0, e1)) {
+    if (!detail::meets_rows<S>(a, b, n, tol, d[0], d[1]) &&
+        detail::least_collective<S>(a, b, n, tol, e0, e1)) {
       d[0] = e0;
       d[1] = e1;
     }
@@ -241,29 +243,22 @@ class TensionGuard {
   };
 
   void terms(const StateVec& x, const InputVec& u, Terms& t) const noexcept {
-    using std::cos;
-    using std::sin;
-    const S km = cst<S>(nominal_.k_moment);
     for (int k = 0; k < kNumQuads; ++k) {
       const int a = qi::alpha(k), e = qi::eta(k);
-      const S al = x(x_pos(a)), be = x(x_pos(a + 1));
-      const S sa = sin(al), ca = cos(al), sb = sin(be), cb = cos(be);
-      const Vec3<S> rho(-sb, -ca * cb, sa * cb), d_a(S(0), sa * cb, ca * cb),
-          d_b(-cb, ca * sb, -sa * sb);
-      const Vec3<S> rd = d_a * x(x_vel(a)) + d_b * x(x_vel(a + 1));
-      const S L = cst<S>(nominal_.quad[k].rope_length);
-      t.rho[k] = rho;
+      RopeGeometry<S> g;
+      rope_geometry<S>(x(x_pos(a)), x(x_pos(a + 1)), g);
+      const Vec3<S> rd = g.d_a * x(x_vel(a)) + g.d_b * x(x_vel(a + 1));
+      t.rho[k] = g.rho;
       t.inv_m[k] = S(1) / cst<S>(nominal_.quad[k].mass);
-      t.centripetal[k] = L * rd.squaredNorm();
+      t.centripetal[k] = cst<S>(nominal_.quad[k].rope_length) * rd.squaredNorm();
       const Mat3<S> R = rotation<S>(x(x_pos(e)), x(x_pos(e + 1)), x(x_pos(e + 2)));
+      // the body force of eq. 4 (its hub forces x, y; zero for kPureYawTorque) and sum w_j
+      Vec3<S> fb, torque;
+      rotor_wrench_body<S>(nominal_, k, u, fb, torque);
       const int o = u_rotor(k, 0);
-      const S w1 = u(o) * u(o), w2 = u(o + 1) * u(o + 1), w3 = u(o + 2) * u(o + 2),
-              w4 = u(o + 3) * u(o + 3);
-      t.wsum[k] = w1 + w2 + w3 + w4;
-      t.rho_z[k] = rho.dot(R.col(2));
-      t.rho_hub[k] = nominal_.drag_model == RotorDragModel::kPaperHubForces
-                         ? rho.dot(R.col(0) * (km * (w2 - w4)) + R.col(1) * (km * (w1 - w3)))
-                         : S(0);
+      t.wsum[k] = u(o) * u(o) + u(o + 1) * u(o + 1) + u(o + 2) * u(o + 2) + u(o + 3) * u(o + 3);
+      t.rho_z[k] = g.rho.dot(R.col(2));
+      t.rho_hub[k] = g.rho.dot(R.col(0) * fb(0) + R.col(1) * fb(1));
     }
   }
 

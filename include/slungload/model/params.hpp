@@ -97,6 +97,9 @@ struct ParameterFactors {
   double k_thrust = 1.0;
 };
 
+/// A stated uncertainty of a factor (the factor within 1 +- b): finite, in [0, 1).
+inline bool valid_factor_bound(double b) { return std::isfinite(b) && b >= 0.0 && b < 1.0; }
+
 /// The nominal parameters with the factors applied.
 inline Params scaled(const Params& nominal, const ParameterFactors& f) {
   Params p = nominal;
